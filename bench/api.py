@@ -15,10 +15,12 @@ only what it holds on a real rig. `--twins inprocess` keeps them inside `gonio s
 
 Prints p50/p99/max latency, errors, the achieved rate, and the slowdown
 `1 − points(load) / points(no load)`. Targets: p99 ≤ 20 ms at 200 requests/s, slowdown
-< 5 %, no errors. The clients run on the same machine as the service, so they compete for
-the same cores: the figures include that.
+< 5 %, no errors. `--mix devices` polls `GET /api/v1/devices` instead (targets: p99 ≤ 20 ms
+at 20 requests/s, slowdown < 5 %). The clients run on the same machine as the service, so they
+compete for the same cores: the figures include that.
 
     .venv/bin/python bench/api.py [--duration 60] [--clients 20] [--rate 200] [--sim-speed 10]
+    .venv/bin/python bench/api.py --mix devices --rate 20 --clients 4 --duration 30
 """
 
 from __future__ import annotations
@@ -134,7 +136,9 @@ async def load(url: str, scan_id: int, until: float, clients: int, rate: float,
     sent = 0
     period = clients / rate  # each client's spacing
     status, stokes = f"/api/v1/scans/{scan_id}", f"/api/v1/scans/{scan_id}/stokes"
-    paths = {"both": [status, stokes], "status": [status, status], "stokes": [stokes, stokes]}[mix]
+    devices = "/api/v1/devices"
+    paths = {"both": [status, stokes], "status": [status, status], "stokes": [stokes, stokes],
+             "devices": [devices, devices]}[mix]
 
     async def one(index: int) -> None:
         nonlocal errors, sent
@@ -176,8 +180,10 @@ def main() -> None:
     parser.add_argument("--rate", type=float, default=200.0, help="total requests per second")
     parser.add_argument("--sim-speed", default="10",
                         help="twins' simulated seconds per real second (inf: flat out)")
-    parser.add_argument("--mix", choices=("both", "status", "stokes"), default="both",
-                        help="what the clients read: alternate (default), or only one")
+    parser.add_argument("--mix", choices=("both", "status", "stokes", "devices"),
+                        default="both",
+                        help="what the clients read: status and Stokes alternately (default), "
+                        "one of them, or only GET /api/v1/devices")
     parser.add_argument("--twins", choices=("process", "inprocess"), default="process",
                         help="twins as their own process (default, like hardware) or inside "
                         "gonio serve")

@@ -61,4 +61,13 @@ camera:
 sample:
   material: polypropylene   # what the simulated rig renders (simulated: true only)
 
+sim:                        # simulated: true only — faults on demand (e.g. for a lab's CI)
+  seed: 0                   # the twins' fault streams: same seed, same faults
+  faults: {}                # rates 0…1 per twin and kind; live: PUT /api/v1/sim/faults
+  # faults:
+  #   stages: {corrupt: 0.02, drop: 0.01, alarm: 0.005, stall: 0.005}
+  #   lctf: {drop: 0.01, error: 0.01}
+  #   analyzer: {corrupt: 0.01}       # the configured analyzer's twin (ELL14 or FW102C)
+  #   camera: {frame_timeout: 0.01}
+
 min_separation_deg: 5       # geometries with source and detector closer are skipped

@@ -35,6 +35,7 @@ from service.api import (
     scan_control,
     scans,
     schedules,
+    sim_faults,
     whoami,
 )
 from service.api.error_responses import declare_error_responses
@@ -49,7 +50,7 @@ from service.settings import Settings
 ROUTER_MODULES = (
     model_curves, dashboard, docs_pages, plans, scans, scan_control, devices, events, health,
     keys, control, inversions, schedules, exports, datasets, dataset_exports, metrics, whoami,
-    rigs,
+    rigs, sim_faults,
 )
 
 

@@ -25,7 +25,7 @@ from datetime import UTC, datetime
 from typing import Any
 
 from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram
-from prometheus_client.core import GaugeMetricFamily
+from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily
 from prometheus_client.registry import Collector
 
 REGISTRY = CollectorRegistry(auto_describe=True)
@@ -66,6 +66,10 @@ DEVICE_RETRIES = Counter(
 DEVICE_PERSISTENT_FAULTS = Counter(
     "gonio_device_persistent_faults", "Faults that survived the retries and paused a scan",
     ["device"], registry=REGISTRY,
+)
+STORAGE_PAUSES = Counter(
+    "gonio_storage_pauses", "Scans paused by a storage fault that outlived its retries",
+    registry=REGISTRY,
 )
 JOB_DURATION = Histogram(
     "gonio_job_duration_seconds", "Inversion job wall time from submission to end, by outcome",
@@ -140,7 +144,11 @@ def record_event(kind: str, data: dict[str, Any], attempts: int = 4) -> None:
         if int(data.get("attempt", attempts)) < attempts:
             DEVICE_RETRIES.labels(device=device).inc()
     elif kind == "scan.fault":
-        DEVICE_PERSISTENT_FAULTS.labels(device=str(data.get("device", "unknown"))).inc()
+        device = str(data.get("device", "unknown"))
+        if device == "storage":
+            STORAGE_PAUSES.inc()
+        else:
+            DEVICE_PERSISTENT_FAULTS.labels(device=device).inc()
 
 
 async def follow_events(bus: Any, runtime: Any = None) -> None:
@@ -194,6 +202,27 @@ class StoreCollector(Collector):
 
 STORE = StoreCollector()
 REGISTRY.register(STORE)
+
+
+class StorageFaultCollector(Collector):
+    """Database faults that can pass (each failed try), by kind, from the storage layer's
+    process-local tally (`service.store.write_retry.STORAGE_FAULTS`)."""
+
+    def describe(self) -> Iterator[Any]:
+        return iter(())
+
+    def collect(self) -> Iterator[CounterMetricFamily]:
+        from service.store.write_retry import STORAGE_FAULTS
+
+        family = CounterMetricFamily(
+            "gonio_storage_errors", "Database faults that can pass (each failed try), by kind",
+            labels=["kind"])
+        for kind, count in sorted(STORAGE_FAULTS.snapshot().items()):
+            family.add_metric([kind], count)
+        yield family
+
+
+REGISTRY.register(StorageFaultCollector())
 
 
 async def render(sessions: Any) -> bytes:

@@ -20,6 +20,8 @@ from typing import Any
 
 from service import metrics
 from service.access.control_lock import ControlLock
+from service.access.scan_admission import lock_admission
+from service.device_state import DEVICE_PROBE_TIMEOUT_S, probe_into
 from service.jobs.executor import make_executor
 from service.jobs.inversion_job import InversionSetupError, create_inversion_job
 from service.jobs.inversion_prepare import prepare_inversion
@@ -58,6 +60,8 @@ async def start_operations(runtime: Runtime, control_lock: ControlLock) -> Opera
     def wake_runner(_scan_id: int) -> None:  # called from the schedule thread
         loop.call_soon_threadsafe(runtime.runner.notify)
 
+    # The control lock holds back other keys' scans in the queue (service.access.scan_admission).
+    runtime.runner.admits = lock_admission(control_lock)
     schedules = ScheduleRunner(
         sessions, plan_submitter(runtime.rig_config, lambda: filter_range_of(runtime.rig),
                                  runtime.rig_id),
@@ -68,6 +72,9 @@ async def start_operations(runtime: Runtime, control_lock: ControlLock) -> Opera
     schedules.start()
 
     ops = Operations(jobs=jobs, schedules=schedules)
+    ops.tasks.append(asyncio.create_task(runtime.devices.follow(runtime.bus),
+                                         name="device-state"))
+    await probe_into(runtime.devices, runtime.rig, DEVICE_PROBE_TIMEOUT_S)  # the first facts
     ops.tasks.append(asyncio.create_task(metrics.follow_events(runtime.bus, runtime),
                                          name="metrics-events"))
     ops.tasks.append(asyncio.create_task(_auto_invert(runtime, jobs), name="auto-inversion"))

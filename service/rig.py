@@ -185,9 +185,15 @@ def _simulated_rig(
     from sim.rig import TwinRig
 
     material = sample or (config.sample.material if config is not None else DEFAULT_SAMPLE)
+    if config is not None:
+        seed = seed or config.sim.seed
     kwargs: dict[str, Any] = {"sample": material, "speed": speed, "seed": seed}
     if config is not None and config.analyzer.kind == "fw102c":
         kwargs["analyzer"] = "wheel"
+    if faults is None and config is not None and config.sim.faults:
+        from service.sim_faults import plans_of  # the configuration's `sim.faults`
+
+        faults = plans_of(config.sim, kwargs.get("analyzer", "ell14"))
     if faults is not None:
         kwargs["faults"] = faults
     twin = TwinRig(**kwargs)

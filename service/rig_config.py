@@ -180,6 +180,32 @@ class SampleConfig(_Strict):
     )
 
 
+FaultTwin = Literal["lctf", "analyzer", "stages", "camera"]
+FAULT_TWINS: tuple[FaultTwin, ...] = ("lctf", "analyzer", "stages", "camera")
+
+
+class FaultRates(_Strict):
+    """Probability (0…1) of each fault kind per opportunity on one twin (`sim.faults`)."""
+
+    drop: float = Field(0.0, ge=0, le=1, description="The reply is not sent (a timeout)")
+    corrupt: float = Field(0.0, ge=0, le=1, description="The reply has a damaged byte")
+    error: float = Field(0.0, ge=0, le=1, description="The device answers with an error")
+    alarm: float = Field(0.0, ge=0, le=1, description="A stage alarms during a move")
+    stall: float = Field(0.0, ge=0, le=1, description="A stage stops short of its target")
+    frame_timeout: float = Field(0.0, ge=0, le=1, description="The camera delivers no frame")
+
+
+class SimConfig(_Strict):
+    """The simulated rig: faults on demand, e.g. for a lab's own CI against `gonio serve`."""
+
+    seed: int = Field(0, ge=0, description="Seed of the fault streams (same seed, same faults)")
+    faults: dict[FaultTwin, FaultRates] = Field(
+        default_factory=dict,
+        description="Fault rates per twin; `analyzer` is the configured analyzer's twin "
+        "(the ELL14 or the FW102C wheel). Live: PUT /api/v1/sim/faults",
+    )
+
+
 class RigConfig(_Strict):
     """The whole rig. `simulated: true` starts the twins and ignores the ports."""
 
@@ -190,6 +216,7 @@ class RigConfig(_Strict):
     analyzer: AnalyzerConfig = Field(default_factory=AnalyzerConfig, description="Analyzer")
     camera: CameraConfig = Field(default_factory=CameraConfig, description="Camera")
     sample: SampleConfig = Field(default_factory=SampleConfig, description="Simulated sample")
+    sim: SimConfig = Field(default_factory=SimConfig, description="Simulated rig only: faults")
     min_separation_deg: float = Field(
         5.0, ge=0, lt=180, description="Minimum angle between source and detector directions"
     )

@@ -18,7 +18,10 @@ up a scan never race), each command checked against the state table
   until the e-stop is released.
 
 A persistent device fault (one that outlived `DeviceCaller`'s retries) pauses the scan with
-the fault as its reason, in the database and on the event bus. Nothing stored is ever lost.
+the fault as its reason, in the database and on the event bus. So does a storage fault (a
+database write that outlived `service.store.write_retry`'s budget): the runner waits for the
+database to take the pause, and `resume` measures the pending points. Nothing stored is ever
+lost.
 
 An operator's manual device command (`manual`) takes the same lock, so it never interleaves
 with a scan: refused while one runs, and a queued scan waits for the command in hand.
@@ -34,9 +37,6 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, TypeVar
 
-import numpy as np
-import numpy.typing as npt
-
 from drivers.errors import DeviceError
 from service.access.audit import AuditLog
 from service.acquisition import (
@@ -50,6 +50,7 @@ from service.calibration import PANEL_GEOMETRY, PANEL_REFLECTANCE, RadiometricCa
 from service.device_calls import DeviceCaller, EStopped, FaultRecord, PersistentFault, RetryPolicy
 from service.errors import DeviceCallFailed
 from service.events import EventBus
+from service.frame_files import FrameWriter, frame_writer, remove_orphans, scan_folder
 from service.plans.grid import ExposurePolicy, ResolvedPlan
 from service.rig import DEFAULT_SAMPLE, PANEL_SAMPLE, Rig
 from service.store import scan_repository as repo
@@ -58,6 +59,7 @@ from service.store.rig_models import DEFAULT_RIG_ID
 from service.store.scan_claims import claim_next_scan
 from service.store.scan_models import PlannedPoint, Scan, ScanStatus
 from service.store.scan_states import ControlConflict, ScanCommand, allowed
+from service.store.write_retry import WRITE_RETRY, StorageFault, retry_storage
 
 T = TypeVar("T")
 log = logging.getLogger(__name__)
@@ -109,6 +111,8 @@ class Runner:
         audit: AuditLog | None = None,
         rig_id: str = DEFAULT_RIG_ID,
         lease_held: Callable[[], bool] = lambda: True,
+        write_policy: RetryPolicy = WRITE_RETRY,
+        admits: Callable[[Scan], str | None] | None = None,
     ) -> None:
         self.rig_id = rig_id
         # False once another service took this rig's lease over: claim nothing more.
@@ -122,22 +126,37 @@ class Runner:
         self.exposure_limits_us = exposure_limits_us
         self.stats = RunStats()
         self.idle_poll_s = idle_poll_s
+        self.write_policy = write_policy
+        # Why a queued scan may not start now (the control lock), or None: see next_admitted.
+        self.admits = admits
         self.caller = DeviceCaller(rig.interlock, retry, on_fault=self._on_fault)
         self.current_scan_id: int | None = None
         self.last_measurement: PointMeasurement | None = None
         self._requests: dict[int, tuple[ScanStatus, str]] = {}
         self._lock = asyncio.Lock()
+        self._manual_in_hand = False
         self._wake = asyncio.Event()
         self._task: asyncio.Task[None] | None = None
 
     # --- database off the loop ------------------------------------------------------------
 
     async def _db(self, fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
-        def run() -> T:
+        """One repository call (one transaction) in a thread, retried on a storage fault that
+        can pass (`service.store.write_retry`); StorageFault when the budget is spent."""
+        def once() -> T:
             with self.db.sessions() as session:
                 return fn(session, *args, **kwargs)
 
+        def run() -> T:
+            return retry_storage(once, policy=self.write_policy, what=fn.__name__,
+                                 on_fault=self._on_storage_fault)
+
         return await asyncio.to_thread(run)
+
+    def _on_storage_fault(self, kind: str, exc: BaseException, attempt: int) -> None:
+        self.bus.publish("storage.fault", cause=kind, error=str(exc).splitlines()[0],
+                         attempt=attempt, attempts=self.write_policy.attempts,
+                         scan_id=self.current_scan_id)
 
     # --- lifecycle ------------------------------------------------------------------------
 
@@ -157,6 +176,12 @@ class Runner:
                 await self._set_status(scan_id, ScanStatus.interrupted,
                                        "the service was stopped while the scan was running")
 
+    @property
+    def busy(self) -> bool:
+        """A scan runs or an operator command is in hand: the rig's worker is (or is about
+        to be) moving, so device reads are served from what is known."""
+        return self.current_scan_id is not None or self._manual_in_hand
+
     def notify(self) -> None:
         """A scan was queued: look at the queue now instead of at the next poll."""
         self._wake.set()
@@ -167,8 +192,9 @@ class Runner:
             try:
                 async with self._lock:
                     if self.lease_held():
-                        # Atomic across processes: no other runner can take the same scan.
-                        scan = await self._db(claim_next_scan, self.rig_id)
+                        # Atomic across processes: no other runner can take the same scan;
+                        # one the control lock holds back stays queued, saying why.
+                        scan = await self._db(self._next_admitted)
                     if scan is not None:
                         self.bus.publish("scan.status", scan_id=scan.id,
                                          status=ScanStatus.running.value, reason=None)
@@ -183,6 +209,12 @@ class Runner:
                 await self._run_scan(scan)
             except asyncio.CancelledError:
                 raise
+            except StorageFault as fault:  # claiming or reading the queue: nothing ran yet
+                log.warning("runner: %s", fault)
+                if scan is not None and self.current_scan_id == scan.id:
+                    await self._pause_for_storage(scan.id, fault)
+                self.current_scan_id = None
+                await asyncio.sleep(self.idle_poll_s)
             except Exception as exc:  # never let one scan's bug kill the runner
                 log.exception("runner loop error")
                 if scan is not None:
@@ -190,6 +222,24 @@ class Runner:
                         await self._end(scan.id, ScanStatus.failed, f"internal error: {exc}")
                 self.current_scan_id = None
                 await asyncio.sleep(self.idle_poll_s)
+
+    def _next_admitted(self, session: Any) -> Scan | None:
+        """Claim this rig's oldest queued scan that may start now (`admits`: the control lock
+        lets only its holder's scans start); the ones passed over get the reason they wait."""
+        waiting: dict[int, tuple[str | None, str]] = {}
+
+        def admit(scan: Scan) -> bool:
+            why = self.admits(scan.created_by) if self.admits is not None else None
+            if why is not None:
+                waiting[scan.id] = (scan.reason, why)
+            return why is None
+
+        claimed = claim_next_scan(session, self.rig_id, admit)
+        for scan_id, (before, why) in waiting.items():
+            if before != why and repo.set_queued_reason(session, scan_id, why):
+                self.bus.publish("scan.status", scan_id=scan_id,
+                                 status=ScanStatus.queued.value, reason=why)
+        return claimed
 
     # --- control --------------------------------------------------------------------------
 
@@ -208,6 +258,14 @@ class Runner:
         self.notify()
         return scan
 
+    async def _check_resumable(self, scan: Scan) -> None:
+        """A failed scan resumes only if something is left to measure."""
+        if scan.status is ScanStatus.failed:
+            counts = await self._db(repo.point_counts, scan.id)
+            if counts.pending == 0:
+                raise ControlConflict(f"scan {scan.id} is failed with no pending points: "
+                                      "nothing is left to measure")
+
     async def _control(
         self, scan_id: int, actor: str, command: ScanCommand, reason: str
     ) -> Scan:
@@ -220,15 +278,20 @@ class Runner:
                     f"scan {scan_id} is running on rig {scan.rig_id!r}; send the request "
                     f"to that rig's service (this one drives {self.rig_id!r})"
                 )
-            await self.audit.record(actor, f"scan.{command.value}", {"from": scan.status.value},
-                                    scan_id)
+            if command is ScanCommand.resume:
+                await self._check_resumable(scan)
+            detail = {"from": scan.status.value}
             if scan.status is ScanStatus.running and self.current_scan_id == scan_id:
                 # The runner finishes the point in hand, then applies it.
                 self._requests[scan_id] = (to, reason)
                 self.bus.publish("scan.control", scan_id=scan_id, request=command.value,
                                  actor=actor)
-                return scan
-            return await self._set_status(scan_id, to, reason)
+            else:
+                scan = await self._set_status(scan_id, to, reason)
+            # After the action: the audit entry records what happened, and failing to write
+            # it does not turn an action that happened into an error.
+            await self.audit.record_done(actor, f"scan.{command.value}", detail, scan_id)
+            return scan
 
     async def manual(
         self, actor: str, action: str, detail: dict[str, Any], device: str, what: str,
@@ -245,6 +308,7 @@ class Runner:
                     f"the emergency stop is engaged ({self.rig.interlock.reason})"
                 )
             await self.audit.record(actor, action, detail)
+            self._manual_in_hand = True
             try:
                 return await self.rig.call(self.caller.call, device, what, fn)
             except DeviceError as exc:
@@ -254,6 +318,7 @@ class Runner:
                 self.bus.publish("device.error", device=device, error=str(exc))
                 raise DeviceCallFailed(device, str(exc)) from exc
             finally:
+                self._manual_in_hand = False
                 self.rig.forget_state()
 
     async def estop(self, actor: str) -> dict[str, Any]:
@@ -266,14 +331,16 @@ class Runner:
             scan_id = self.current_scan_id
             if scan_id is not None:
                 self._requests[scan_id] = (ScanStatus.paused, reason)
-        await self.audit.record(actor, "rig.estop", {"stages": outcome}, scan_id)
+        await self.audit.record_done(actor, "rig.estop", {"stages": outcome}, scan_id)
         self.bus.publish("device.estop", engaged=True, actor=actor, stages=outcome,
                          scan_id=scan_id)
         return {"engaged": True, "stages": outcome, "scan_id": scan_id}
 
     async def release_estop(self, actor: str) -> dict[str, Any]:
-        self.rig.interlock.release()
+        # Audited first: if the database cannot take the entry (503), the latch stays
+        # engaged — the release either happens and is recorded, or does not happen.
         await self.audit.record(actor, "rig.estop_release", {}, None)
+        self.rig.interlock.release()
         self.bus.publish("device.estop", engaged=False, actor=actor)
         return {"engaged": False}
 
@@ -284,25 +351,32 @@ class Runner:
         self.bus.publish("scan.status", scan_id=scan_id, status=status.value, reason=reason)
         return scan
 
+    def _publish_device_state(self, m: PointMeasurement) -> None:
+        """Where the devices are after a point (what GET /devices and the dashboard show
+        while the rig is busy: service.device_state)."""
+        for name, deg in m.stage_reached_deg.items():
+            self.bus.publish("device.state", device=name, position_deg=deg)
+        self.bus.publish("device.state", device="lctf", wavelength_nm=m.target.wavelength_nm)
+        lit = [c for c in m.captures if not c.dark]
+        if lit:
+            self.bus.publish("device.state", device="analyzer", position_deg=lit[-1].analyzer_deg)
+            self.bus.publish("device.state", device="camera", exposure_us=lit[-1].exposure_us)
+
     def _on_fault(self, fault: FaultRecord) -> None:  # worker thread
         self.bus.publish("device.fault", device=fault.device, operation=fault.operation,
                          error=fault.error, attempt=fault.attempt, scan_id=self.current_scan_id)
 
-    def _frame_writer(self, scan_id: int) -> Callable[[str, npt.NDArray[np.uint16]], str] | None:
-        if self.data_dir is None:
-            return None
-        folder = Path(self.data_dir) / "frames" / f"scan-{scan_id}"
-        counter = iter(range(1 << 62))
+    def _frame_writer(self, scan_id: int) -> FrameWriter | None:
+        return None if self.data_dir is None else frame_writer(Path(self.data_dir), scan_id)
 
-        def write(label: str, frame: npt.NDArray[np.uint16]) -> str:
-            import cv2
-
-            folder.mkdir(parents=True, exist_ok=True)
-            name = folder / f"{next(counter):07d}_{label}.png"
-            cv2.imwrite(str(name), frame)  # PNG keeps all 16 bits
-            return str(name.relative_to(self.data_dir))
-
-        return write
+    async def _remove_orphan_frames(self, scan_id: int) -> None:
+        """Frame files of points never stored go (see service.frame_files); a database that
+        cannot answer now leaves them for the next run."""
+        if self.data_dir is not None and scan_folder(Path(self.data_dir), scan_id).is_dir():
+            try:
+                await self._db(remove_orphans, Path(self.data_dir), scan_id)
+            except StorageFault as fault:
+                log.warning("scan %d: frame files not tidied: %s", scan_id, fault)
 
     async def _end(self, scan_id: int, status: ScanStatus, reason: str | None) -> None:
         """Leave the scan in `status` and let go of it, under the control lock, so a control
@@ -326,6 +400,7 @@ class Runner:
         )
         store: asyncio.Task[bool] | None = None
         try:
+            await self._remove_orphan_frames(scan_id)  # left by a run that ended mid-point
             calibration = None
             if scan.calibration:
                 calibration = RadiometricCalibration.from_dict(scan.calibration)
@@ -345,6 +420,7 @@ class Runner:
                     return
                 m = await self.rig.call(acquisition.measure, target_of(point), options)
                 self.last_measurement = m
+                self._publish_device_state(m)
                 self.stats.points += 1
                 self.stats.captures += sum(not c.dark for c in m.captures)
                 self.stats.device_s += m.device_seconds
@@ -376,12 +452,35 @@ class Runner:
             self.bus.publish("scan.fault", scan_id=scan_id, device=fault.device,
                              reason=fault.reason)
             await self._end(scan_id, ScanStatus.paused, f"device fault: {fault.reason}")
+        except StorageFault as fault:
+            self.rig.forget_state()
+            await _finish_quietly(store)
+            await self._pause_for_storage(scan_id, fault)
         except (DeviceError, ValueError) as exc:  # e.g. OutOfRange: a bad plan, not a fault
             await _finish_quietly(store)
             await self._end(scan_id, ScanStatus.failed, str(exc))
         finally:
+            with contextlib.suppress(Exception):
+                await self._remove_orphan_frames(scan_id)
             if self.current_scan_id == scan_id and not self._lock.locked():
                 self.current_scan_id = None
+
+    async def _pause_for_storage(self, scan_id: int, fault: StorageFault) -> None:
+        """Pause the scan with the storage fault as its reason. The pause is itself a write:
+        it is tried again (each try a whole retry budget) until the database takes it; the
+        event stream says why meanwhile. The scan stays `running` in the database until then
+        (a restart marks it `interrupted`), and nothing is measured."""
+        reason = f"storage fault: {fault}"
+        self.bus.publish("scan.fault", scan_id=scan_id, device="storage", reason=str(fault),
+                         cause=fault.kind)
+        while True:
+            try:
+                await self._end(scan_id, ScanStatus.paused, reason)
+                return
+            except StorageFault as again:
+                log.warning("scan %d: pausing waits for the database: %s", scan_id, again)
+                self.current_scan_id = scan_id  # still ours until the pause is stored
+                await asyncio.sleep(self.write_policy.backoff_max_s)
 
     def _exposure(self, policy: ExposurePolicy) -> ExposureControl:
         """The plan's exposure policy within the camera's limits (when configured)."""

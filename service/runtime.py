@@ -15,10 +15,11 @@ import asyncio
 import logging
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from service.device_state import DeviceState
 from service.events import EventBus
 from service.rig import Rig, build_rig
 from service.rig_config import RigConfig, load_rig_config
@@ -40,6 +41,8 @@ class Runtime:
     bus: EventBus
     runner: Runner
     interrupted_at_start: list[int]
+    # Device state known without asking the busy rig (service.device_state).
+    devices: DeviceState = field(default_factory=DeviceState)
     lease: RigLeaseKeeper | None = None
 
     @property

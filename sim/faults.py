@@ -114,6 +114,16 @@ class FaultInjector:
             self._forced = dict.fromkeys(FaultKind, 0)
             self._probability = dict.fromkeys(FaultKind, 0.0)
 
+    def rates(self) -> dict[str, float]:
+        """The probability of each kind now (as planned, or as set since)."""
+        with self._lock:
+            return {k.value: p for k, p in self._probability.items()}
+
+    def counts(self) -> dict[str, int]:
+        """How many faults of each kind were injected so far."""
+        with self._lock:
+            return {k.value: n for k, n in self.injected.items()}
+
     def pending(self, kind: FaultKind | str) -> int:
         with self._lock:
             return self._forced[FaultKind(kind)]

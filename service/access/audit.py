@@ -2,6 +2,12 @@
 
 One writer for every part that acts on the rig or the data: the access routes, the manual
 device moves, the scan runner, the schedules and the jobs' routes.
+
+An entry is written with the storage retries of `service.store.write_retry`. Written before
+an action (`record`), a failure stops the action: it did not happen (HTTP 503/507). Written
+after an action that cannot be taken back (`record_done`: an e-stop, a status change), a
+failure is logged (the JSON log line carries the entry) and the action still reports
+success: it happened, and the caller is told so.
 """
 
 from __future__ import annotations
@@ -15,6 +21,7 @@ from sqlalchemy.orm import Session
 
 from service.access.roles import Principal
 from service.store import scan_repository as repo
+from service.store.write_retry import StorageFault, retry_storage
 
 log = logging.getLogger(__name__)
 
@@ -29,8 +36,12 @@ class AuditLog:
     ) -> None:
         """Blocking: one committed entry."""
         actor = who.name if isinstance(who, Principal) else who
-        with self._sessions() as session:
-            repo.add_audit(session, actor, action, detail or {}, scan_id=scan_id)
+
+        def add() -> None:
+            with self._sessions() as session:
+                repo.add_audit(session, actor, action, detail or {}, scan_id=scan_id)
+
+        retry_storage(add, what=f"audit {action}")
         log.info("audit", extra={"actor": actor, "action": action, "detail": detail or {}})
 
     async def record(
@@ -39,3 +50,19 @@ class AuditLog:
     ) -> None:
         """`write`, off the event loop."""
         await asyncio.to_thread(self.write, who, action, detail, scan_id)
+
+    async def record_done(
+        self, who: Principal | str, action: str, detail: dict[str, Any] | None = None,
+        scan_id: int | None = None,
+    ) -> bool:
+        """`record` for an action that already happened: False (and an error log line with
+        the entry) instead of raising when the database cannot take it."""
+        try:
+            await self.record(who, action, detail, scan_id)
+            return True
+        except StorageFault as fault:
+            actor = who.name if isinstance(who, Principal) else who
+            log.error("audit entry not stored: %s", fault,
+                      extra={"actor": actor, "action": action, "detail": detail or {},
+                             "scan_id": scan_id})
+            return False

@@ -1,4 +1,7 @@
-"""The control lock over HTTP: `GET /api/v1/control`, `POST /api/v1/control/acquire|release`."""
+"""The control lock over HTTP: `GET /api/v1/control`, `POST /api/v1/control/acquire|release`.
+
+Acquiring and releasing happen in memory first; their audit entries follow (`record_done`),
+so a database that cannot take the entry does not turn a lock change into an error."""
 
 from __future__ import annotations
 
@@ -49,7 +52,7 @@ async def acquire(services: ServicesDep, who: Operator, body: AcquireRequest | N
     """Take (or renew) the control lock; 409 if another key holds it."""
     body = body or AcquireRequest()
     services.control_lock.acquire(who, body.ttl_s)
-    await services.audit.record(who, "control.acquire", {"ttl_s": body.ttl_s})
+    await services.audit.record_done(who, "control.acquire", {"ttl_s": body.ttl_s})
     return services.control_lock.state()
 
 
@@ -60,6 +63,8 @@ async def release(services: ServicesDep, who: Operator, body: ReleaseRequest | N
     body = body or ReleaseRequest()
     released = services.control_lock.release(who, force=body.force)
     if released is not None:
-        await services.audit.record(who, "control.release",
-                                    {"holder": released.name, "forced": released.name != who.name})
+        await services.audit.record_done(
+            who, "control.release", {"holder": released.name, "forced": released.name != who.name})
+        if services.runtime is not None:
+            services.runtime.runner.notify()  # scans of other keys waited for this
     return services.control_lock.state()

@@ -2,7 +2,8 @@
 
 Moves are validated against the device's own limits (stage soft limits from the rig
 configuration, the filter's reported tuning range, the analyzer's reachable angles) and
-refused with 422 naming the field and the allowed range before anything moves. They are
+refused with 422 naming the field and the allowed range before anything moves. Reading the
+state never waits for motion (`service.device_state`). They are
 refused with 409 while a scan is running (the scan owns the rig) or the e-stop is engaged.
 They run through the scan runner (`Runner.manual`), under its lock, so a move and a scan
 never interleave; each accepted move is written to the audit log with the principal's name.
@@ -18,6 +19,7 @@ from fastapi import APIRouter
 from pydantic import BaseModel, ConfigDict, Field
 
 from service.api.deps import Controller, RuntimeDep, Viewer
+from service.device_state import DEVICE_PROBE_TIMEOUT_S, probe_into
 from service.errors import InvalidInput, NotFound
 from service.rig import STAGE_NAMES
 
@@ -60,9 +62,18 @@ def _stage_name(name: str) -> str:
 
 @router.get("")
 async def devices(who: Viewer, rt: RuntimeDep) -> dict[str, Any]:
-    """The state of every device (identity, position, wavelength, alarms, e-stop)."""
-    state = await rt.rig.call(rt.rig.state)
+    """The state of every device (identity, position, wavelength, alarms, e-stop), each with
+    `age_s`. Probed afresh while the rig is idle (`source: "probe"`); while a scan or an
+    operator command has the rig, what it last reported (`source: "known"`): never queued
+    behind motion."""
+    source = "known"
+    if not rt.runner.busy and await probe_into(rt.devices, rt.rig, DEVICE_PROBE_TIMEOUT_S):
+        source = "probe"
+    state = rt.devices.view()
+    # The latch is the service's own: always current.
+    state["estop"] = {"engaged": rt.rig.interlock.engaged, "reason": rt.rig.interlock.reason}
     state["running_scan_id"] = rt.runner.current_scan_id
+    state["source"] = source
     return state
 
 

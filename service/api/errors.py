@@ -2,9 +2,10 @@
 
 404 a thing that does not exist · 409 an action that conflicts with the present state (a
 scan's status, the control lock, a finished job, a taken name) · 422 input refused before
-anything moves, naming the field · 502 a device that failed · 503 a part not started. The
-body is FastAPI's: `{"detail": "…"}`, or for 422 the validation list — always strict JSON,
-even when the refused value is NaN or infinite (echoed by name).
+anything moves, naming the field · 502 a device that failed · 503 a part not started or a
+database that cannot be reached now · 507 a database whose disk is full. The body is
+FastAPI's: `{"detail": "…"}`, or for 422 the validation list — always strict JSON, even when
+the refused value is NaN or infinite (echoed by name).
 """
 
 from __future__ import annotations
@@ -12,22 +13,32 @@ from __future__ import annotations
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from sqlalchemy.exc import DBAPIError
 
 from service.access.control_lock import LockHeld, NotHolder
 from service.access.keys import DuplicateKeyName, KeyManagementError, UnknownKey
 from service.api.json_safe import finite_json
 from service.errors import DeviceCallFailed, InvalidInput, NotFound, NotReady
 from service.jobs.job_queue import JobFinished, JobNotFound
+from service.sim_faults import NotSimulated
 from service.store.scan_repository import PointNotFound, ScanNotFound
 from service.store.scan_states import ControlConflict
+from service.store.write_retry import (
+    STORAGE_FAULTS,
+    StorageFull,
+    StorageUnavailable,
+    classify,
+    fault_of,
+)
 
 STATUS_OF: dict[type[Exception], int] = {
     NotFound: 404, ScanNotFound: 404, PointNotFound: 404, JobNotFound: 404, UnknownKey: 404,
     ControlConflict: 409, LockHeld: 409, NotHolder: 409, JobFinished: 409,
-    DuplicateKeyName: 409,
+    DuplicateKeyName: 409, NotSimulated: 409,
     KeyManagementError: 422,
     DeviceCallFailed: 502,
-    NotReady: 503,
+    NotReady: 503, StorageUnavailable: 503,
+    StorageFull: 507,
 }
 
 
@@ -48,8 +59,21 @@ async def _request_invalid(request: Request, exc: Exception) -> JSONResponse:
     return JSONResponse({"detail": finite_json(exc.errors())}, status_code=422)
 
 
+async def _database(request: Request, exc: Exception) -> JSONResponse:
+    """A database error met outside the storage retries (a route's own session): a fault
+    that can pass is 503 (507 disk full) with what happened; anything else stays a 500."""
+    kind = classify(exc)
+    if kind is None:
+        raise exc
+    STORAGE_FAULTS.count(kind)
+    fault = fault_of(exc, kind)
+    return JSONResponse({"detail": str(fault)},
+                        status_code=507 if isinstance(fault, StorageFull) else 503)
+
+
 def register_error_handlers(app: FastAPI) -> None:
     for cls in STATUS_OF:
         app.add_exception_handler(cls, _plain)
     app.add_exception_handler(InvalidInput, _invalid)
     app.add_exception_handler(RequestValidationError, _request_invalid)
+    app.add_exception_handler(DBAPIError, _database)

@@ -10,10 +10,11 @@ from fastapi.responses import JSONResponse
 from sqlalchemy import text
 
 from service.api.deps import ServicesDep
+from service.device_state import DEVICE_PROBE_TIMEOUT_S
+from service.store.write_retry import STORAGE_FAULTS
 
 router = APIRouter(tags=["health"])
 
-DEVICE_PROBE_TIMEOUT_S = 5.0
 
 
 @router.get("/healthz")
@@ -30,7 +31,14 @@ async def healthz(services: ServicesDep) -> JSONResponse:
         await asyncio.to_thread(ping_db)
         body["database"] = {"ok": True}
     except Exception as exc:
-        body["database"] = {"ok": False, "error": str(exc)}
+        first = str(getattr(exc, "orig", None) or exc).strip().splitlines()[:1]
+        body["database"] = {"ok": False,
+                            "error": f"the database is unreachable: {''.join(first)}"}
+    # Faults that can pass, retried by the storage layer since start (by kind), and the
+    # one that last outlived its retries if no call has succeeded since.
+    body["database"]["faults"] = STORAGE_FAULTS.snapshot()
+    if STORAGE_FAULTS.failing is not None:
+        body["database"]["failing"] = STORAGE_FAULTS.failing
 
     if rt.runner.current_scan_id is not None:
         # The worker is busy measuring, which is proof enough that the devices answer.

@@ -97,7 +97,7 @@ async def start_inversion(
     except InversionSetupError as exc:
         raise _setup_error(exc, scan_id) from exc
     await queue.submit(job.id)
-    await services.audit.record(who, "inversion.start", {"job_id": job.id}, scan_id=scan_id)
+    await services.audit.record_done(who, "inversion.start", {"job_id": job.id}, scan_id=scan_id)
     return JobOut.of(job)
 
 
@@ -125,7 +125,7 @@ async def start_batch(services: ServicesDep, body: BatchRequest, who: Operator) 
     jobs = await asyncio.to_thread(create_all)
     for job in jobs:
         await queue.submit(job.id)
-    await services.audit.record(who, "inversion.batch",
+    await services.audit.record_done(who, "inversion.batch",
                 {"job_ids": [j.id for j in jobs], "scan_ids": body.scan_ids})
     return [JobOut.of(j) for j in jobs]
 
@@ -178,5 +178,5 @@ async def cancel_inversion(job_id: JobId, services: ServicesDep, who: Operator) 
     """Cancel: a queued job at once, a running one at its next GA generation. 404 for an
     unknown job, 409 if the job already ended."""
     await services.job_queue().cancel(job_id)
-    await services.audit.record(who, "inversion.cancel", {"job_id": job_id})
+    await services.audit.record_done(who, "inversion.cancel", {"job_id": job_id})
     return JobOut.of(await asyncio.to_thread(load_job, services, job_id))

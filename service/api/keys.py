@@ -46,7 +46,7 @@ async def create(services: ServicesDep, body: KeyCreate, who: Admin) -> Any:
             return keys.create_key(session, body.name, body.role, created_by=who.name)
 
     key, info = await asyncio.to_thread(make)
-    await services.audit.record(who, "key.create", {"name": info.name, "role": info.role})
+    await services.audit.record_done(who, "key.create", {"name": info.name, "role": info.role})
     return {**info.as_dict(), "key": key}
 
 
@@ -69,5 +69,5 @@ async def revoke(services: ServicesDep, key_id: KeyId, who: Admin) -> Any:
 
     info = await asyncio.to_thread(drop)
     services.keys.forget_all()
-    await services.audit.record(who, "key.revoke", {"name": info.name, "id": info.id})
+    await services.audit.record_done(who, "key.revoke", {"name": info.name, "id": info.id})
     return info.as_dict()

@@ -9,6 +9,8 @@ of waiting for it; SQLite omits that clause and serialises writers itself.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
 
@@ -18,20 +20,26 @@ from service.store.scan_states import TRANSITIONS, ScanCommand
 # A claim that lost a race looks at the next candidate; a few rounds are plenty with one
 # runner per rig (a race can only be with a stray process of the same rig).
 CLAIM_ROUNDS = 3
+# How far down the queue a claim looks for a scan the control lock lets start.
+QUEUE_LOOKAHEAD = 100
 
 
-def claim_next_scan(session: Session, rig_id: str) -> Scan | None:
-    """Set the rig's oldest queued scan `running` and return it, or None if none is queued."""
+def claim_next_scan(
+    session: Session, rig_id: str, admit: Callable[[Scan], bool] | None = None
+) -> Scan | None:
+    """Set the rig's oldest queued scan that `admit` lets start (all, without it) `running`
+    and return it, or None. A scan `admit` refuses stays queued, where it was."""
     start = TRANSITIONS[ScanCommand.start]
     for _ in range(CLAIM_ROUNDS):
         try:
-            candidate = session.scalars(
-                select(Scan.id)
+            queue = session.scalars(
+                select(Scan)
                 .where(Scan.rig_id == rig_id, Scan.status.in_(start.sources))
                 .order_by(Scan.id)
-                .limit(1)
+                .limit(QUEUE_LOOKAHEAD)
                 .with_for_update(skip_locked=True)
-            ).first()
+            ).all()
+            candidate = next((s.id for s in queue if admit is None or admit(s)), None)
             if candidate is None:
                 session.commit()
                 return None

@@ -187,6 +187,23 @@ def next_queued_scan(session: Session, rig_id: str = DEFAULT_RIG_ID) -> Scan | N
     return session.scalars(query).first()
 
 
+def queued_scans(session: Session, limit: int = 100) -> list[Scan]:
+    """The queue, oldest first (the runner takes the first one it may start)."""
+    query = select(Scan).where(Scan.status == ScanStatus.queued).order_by(Scan.id).limit(limit)
+    return list(session.scalars(query))
+
+
+def set_queued_reason(session: Session, scan_id: int, reason: str | None) -> bool:
+    """Say why a queued scan waits (it stays queued); False if it is no longer queued."""
+    with _transaction(session):
+        changed = session.execute(
+            update(Scan)
+            .where(Scan.id == scan_id, Scan.status == ScanStatus.queued)
+            .values(reason=reason, updated_at=utc_now())
+        ).rowcount
+        return changed == 1
+
+
 def set_scan_status(
     session: Session, scan_id: int, status: ScanStatus, reason: str | None = None
 ) -> Scan:
@@ -203,6 +220,8 @@ def set_scan_status(
             scan.started_at = now
         if status in FINISHED_STATUSES:
             scan.finished_at = now
+        elif status is ScanStatus.queued:
+            scan.finished_at = None  # resumed from `failed`: it is not finished any more
         return scan
 
 

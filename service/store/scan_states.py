@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 from service.store.scan_models import ScanStatus
 
-Q, R, P = ScanStatus.queued, ScanStatus.running, ScanStatus.paused
+Q, R, P, F = ScanStatus.queued, ScanStatus.running, ScanStatus.paused, ScanStatus.failed
 I = ScanStatus.interrupted  # noqa: E741 (one letter per state keeps the table one line a row)
 
 
@@ -35,10 +35,11 @@ class Transition:
 TRANSITIONS: dict[ScanCommand, Transition] = {
     ScanCommand.start: Transition(frozenset({Q}), R),
     ScanCommand.pause: Transition(frozenset({Q, R}), P),
-    ScanCommand.resume: Transition(frozenset({P, I}), Q),
+    # From failed too: a failed scan keeps its pending points (the runner checks some are left).
+    ScanCommand.resume: Transition(frozenset({P, I, F}), Q),
     ScanCommand.abort: Transition(frozenset({Q, R, P, I}), ScanStatus.aborted),
     ScanCommand.complete: Transition(frozenset({R}), ScanStatus.completed),
-    ScanCommand.fail: Transition(frozenset({Q, R}), ScanStatus.failed),
+    ScanCommand.fail: Transition(frozenset({Q, R}), F),
     ScanCommand.interrupt: Transition(frozenset({R}), I),
 }
 

@@ -83,7 +83,7 @@ def test_healthz_names_the_reachable_devices_and_the_job_executor(
 ) -> None:
     with start_app(tmp_path, database_url) as client:
         body = client.get("/healthz", headers={}).json()
-    assert body["ok"] is True and body["database"] == {"ok": True}
+    assert body["ok"] is True and body["database"]["ok"] is True
     assert set(body["devices"]["reachable"]) >= {"incidence", "detection", "azimuth",
                                                   "lctf", "analyzer", "camera"}
     assert all(body["devices"]["reachable"].values())

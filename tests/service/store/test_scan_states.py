@@ -16,10 +16,13 @@ def _scan(session: Session) -> int:
                             points=[point], rig_config={}).id
 
 
-def test_no_command_leaves_a_finished_scan() -> None:
-    for command, row in TRANSITIONS.items():
-        assert not row.sources & FINISHED_STATUSES, command
+def test_no_command_leaves_a_finished_scan_but_resume_leaves_a_failed_one() -> None:
+    for command in TRANSITIONS:
         for status in FINISHED_STATUSES:
+            if command is ScanCommand.resume and status is ScanStatus.failed:
+                # A failed scan keeps its pending points: resume takes it back to the queue.
+                assert allowed(command, 1, status) is ScanStatus.queued
+                continue
             with pytest.raises(ControlConflict, match=f"is {status.value}"):
                 allowed(command, 1, status)
 
@@ -27,7 +30,8 @@ def test_no_command_leaves_a_finished_scan() -> None:
 def test_the_refusal_names_the_states_the_command_applies_to() -> None:
     with pytest.raises(ControlConflict) as refused:
         allowed(ScanCommand.resume, 7, ScanStatus.running)
-    assert str(refused.value) == "scan 7 is running; resume applies to interrupted or paused"
+    assert str(refused.value) == (
+        "scan 7 is running; resume applies to failed or interrupted or paused")
 
 
 def test_status_writes_follow_the_table(session: Session) -> None:
@@ -52,3 +56,22 @@ def test_a_paused_scan_is_not_interrupted_at_startup(session: Session) -> None:
     assert repo.mark_running_interrupted(session) == [scan_id]
     with pytest.raises(ControlConflict):  # interrupted → running only through resume
         repo.set_scan_status(session, scan_id, ScanStatus.running)
+
+
+def test_a_failed_scan_resumed_is_queued_and_no_longer_finished(session: Session) -> None:
+    scan_id = _scan(session)
+    repo.set_scan_status(session, scan_id, ScanStatus.running)
+    failed = repo.set_scan_status(session, scan_id, ScanStatus.failed, "internal error")
+    assert failed.finished_at is not None
+    queued = repo.set_scan_status(session, scan_id, ScanStatus.queued, "resumed")
+    assert queued.status is ScanStatus.queued and queued.finished_at is None
+
+
+def test_a_waiting_reason_is_written_on_queued_scans_only(session: Session) -> None:
+    scan_id = _scan(session)
+    assert repo.set_queued_reason(session, scan_id, "waiting for the control lock")
+    assert repo.get_scan(session, scan_id).reason == "waiting for the control lock"
+    assert [s.id for s in repo.queued_scans(session)] == [scan_id]
+    repo.set_scan_status(session, scan_id, ScanStatus.running)
+    assert not repo.set_queued_reason(session, scan_id, "late")
+    assert repo.queued_scans(session) == []

@@ -27,7 +27,7 @@ function pickCurrent() {
 
 function renderQueue() {
   const table = document.getElementById("queue");
-  const head = make("tr", {}, ...["id", "status", "plan", "sample", "points", "created"].map((h) => make("th", {}, h)));
+  const head = make("tr", {}, ...["id", "status", "plan", "sample", "points", "created", "note"].map((h) => make("th", {}, h)));
   const rows = scans.slice(0, 30).map((s) => {
     const [done, total] = progressOf(s);
     const plan = s.preset || "grid";
@@ -38,7 +38,9 @@ function renderQueue() {
       make("td", {}, plan),
       make("td", {}, sample),
       make("td", {}, `${done}/${total}`),
-      make("td", { class: "muted small" }, utcTime(s.created_at)));
+      make("td", { class: "muted small" }, utcTime(s.created_at)),
+      // why it waits (the control lock) or stopped (a fault, a pause)
+      make("td", { class: "muted small", "data-reason": s.id }, s.reason || ""));
   });
   table.replaceChildren(make("thead", {}, head), make("tbody", {}, ...rows));
 }
@@ -66,7 +68,7 @@ function renderCurrent() {
   label.textContent = `${done} / ${total} points (${pct.toFixed(0)} %)`;
   const may = mayControl();
   pause.disabled = !may || !["running", "queued"].includes(current.status);
-  resume.disabled = !may || !["paused", "interrupted"].includes(current.status);
+  resume.disabled = !may || !["paused", "interrupted", "failed"].includes(current.status);
   abort.disabled = !may || (!ACTIVE.has(current.status) && current.status !== "interrupted");
 }
 

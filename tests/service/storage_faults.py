@@ -1,0 +1,59 @@
+"""Storage faults on demand, at the engine: what a full disk or a cut connection does.
+
+`WriteFaults(engine)` makes every INSERT/UPDATE/DELETE through the engine fail while `full`
+is set, with the error the database's own driver raises on a full disk — SQLite's
+`SQLITE_FULL` ("database or disk is full"), psycopg's `DiskFull` (SQLSTATE 53100): SQLAlchemy
+wraps it exactly as it wraps the real one. Reads still work, as they do on a full disk.
+`terminate_backends(url, application_name)` is PostgreSQL's `pg_terminate_backend` on every
+connection of one application.
+"""
+
+from __future__ import annotations
+
+import sqlite3
+from typing import Any
+
+from sqlalchemy import Engine, create_engine, event, text
+
+_WRITES = ("INSERT", "UPDATE", "DELETE")
+
+
+def disk_full_error(dialect: str) -> Exception:
+    if dialect == "postgresql":
+        import psycopg.errors
+
+        return psycopg.errors.DiskFull("could not extend file: No space left on device")
+    error = sqlite3.OperationalError("database or disk is full")
+    error.sqlite_errorcode = 13  # type: ignore[attr-defined]  # SQLITE_FULL
+    error.sqlite_errorname = "SQLITE_FULL"  # type: ignore[attr-defined]
+    return error
+
+
+class WriteFaults:
+    def __init__(self, engine: Engine) -> None:
+        self.full = False
+        self.injected = 0
+        self.dialect = engine.dialect.name
+        event.listen(engine, "before_cursor_execute", self._check)
+
+    def _check(self, _conn: Any, _cursor: Any, statement: str, *_args: Any) -> None:
+        if self.full and statement.lstrip().upper().startswith(_WRITES):
+            self.injected += 1
+            raise disk_full_error(self.dialect)
+
+
+def with_application_name(url: str, name: str) -> str:
+    return f"{url}{'&' if '?' in url else '?'}application_name={name}"
+
+
+def terminate_backends(admin_url: str, application_name: str) -> int:
+    """Terminate every PostgreSQL connection of `application_name`; how many were."""
+    admin = create_engine(admin_url, isolation_level="AUTOCOMMIT")
+    try:
+        with admin.connect() as connection:
+            return len(connection.execute(text(
+                "SELECT pg_terminate_backend(pid) FROM pg_stat_activity "
+                "WHERE application_name = :name AND pid <> pg_backend_pid()"
+            ), {"name": application_name}).all())
+    finally:
+        admin.dispose()
