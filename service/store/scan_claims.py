@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from sqlalchemy import func, select, update
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, lazyload
 
 from service.store.scan_models import Scan, utc_now
 from service.store.scan_states import TRANSITIONS, ScanCommand
@@ -37,6 +37,9 @@ def claim_next_scan(
                 .where(Scan.rig_id == rig_id, Scan.status.in_(start.sources))
                 .order_by(Scan.id)
                 .limit(QUEUE_LOOKAHEAD)
+                # No eager join of the sample: PostgreSQL refuses FOR UPDATE on the
+                # nullable side of the outer join it would add.
+                .options(lazyload(Scan.sample))
                 .with_for_update(skip_locked=True)
             ).all()
             candidate = next((s.id for s in queue if admit is None or admit(s)), None)

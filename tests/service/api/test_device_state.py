@@ -37,7 +37,9 @@ def test_devices_answer_while_the_worker_is_held_during_a_scan(
     with start_client(tmp_path, database_url, slow_rig(50.0)) as api:
         rt = api.app.state.services.runtime
         scan_id = submit(api, {"grid": CONTROL_GRID})
+        deadline = time.monotonic() + 60
         while api.get(f"/api/v1/scans/{scan_id}").json()["points"]["done"] < 2:
+            assert time.monotonic() < deadline, "the scan took no point in 60 s"
             time.sleep(0.01)
         # Hold the rig's one worker thread: a device read queued on it could not return
         # before `held` is set (the timer only keeps a broken build from hanging).
