@@ -72,6 +72,14 @@ def select_payload(
     base = {**source, "settings": settings.model_dump(mode="json")}
     if len(blocks) == 1:
         return {**base, **blocks[0]}
+    if settings.intervals != "linear":
+        # pbrdf.spectral gives linearised intervals from the joint Jacobian only; refuse
+        # rather than answer with intervals of another kind than the ones asked for.
+        raise InversionSetupError(
+            f"intervals: {settings.intervals!r} is for one wavelength; {label} has "
+            f"{len(blocks)} ({', '.join(f'{w:g}' for w in chosen)} nm), whose joint fit "
+            "gives linearised intervals: send intervals \"linear\", or pick one with "
+            "wavelength_nm")
     return {**base, "spectral": blocks}
 
 

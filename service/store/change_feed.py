@@ -69,6 +69,10 @@ class PostgresChangeFeed(ChangeFeed):
                 cursor.close()
 
     def _forget(self, conn: Any) -> None:
+        # A rollback of a connection the server cut: its info went with the dead DBAPI
+        # connection, and reaching for it would raise over the real error (PendingRollback).
+        if conn.invalidated or conn.closed:
+            return
         conn.info.pop(_WROTE, None)
 
     # --- the listening side

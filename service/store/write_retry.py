@@ -71,6 +71,7 @@ _SQLITE_KINDS = {"SQLITE_FULL": "disk_full", "SQLITE_BUSY": "lock_timeout",
 _MESSAGE_KINDS = (("database or disk is full", "disk_full"), ("database is locked", "lock_timeout"),
                   ("no space left on device", "disk_full"), ("disk i/o error", "io_error"),
                   ("server closed the connection", "connection"),
+                  ("the connection is lost", "connection"),
                   ("connection failed", "connection"), ("could not connect", "connection"),
                   ("too many connections", "connection"),
                   ("connection refused", "connection"), ("terminating connection", "connection"),
@@ -83,9 +84,14 @@ def classify(exc: BaseException) -> str | None:
     `lock_timeout`, `io_error`), or None if retrying cannot help."""
     if isinstance(exc, StorageFault):
         return exc.kind
-    if not isinstance(exc, DBAPIError):
+    if isinstance(exc, DBAPIError):
+        orig, invalidated = exc.orig, exc.connection_invalidated
+    elif _raw_driver_error(exc):
+        # Raised by the driver where SQLAlchemy does not wrap it: the change feed's NOTIFY,
+        # sent on the raw connection inside the commit.
+        orig, invalidated = exc, False
+    else:
         return None
-    orig = exc.orig
     state = getattr(orig, "sqlstate", None)
     if isinstance(state, str):
         if state in _PG_KINDS:
@@ -103,9 +109,14 @@ def classify(exc: BaseException) -> str | None:
     for text, kind in _MESSAGE_KINDS:
         if text in message:
             return kind
-    if exc.connection_invalidated:
+    if invalidated:
         return "connection"
     return None
+
+
+def _raw_driver_error(exc: BaseException) -> bool:
+    """A DB-API driver's own exception (psycopg, sqlite3), not wrapped by SQLAlchemy."""
+    return type(exc).__module__.split(".")[0] in {"psycopg", "sqlite3"}
 
 
 def fault_of(exc: BaseException, kind: str) -> StorageFault:

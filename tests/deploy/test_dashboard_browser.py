@@ -108,6 +108,17 @@ def _walk_through(service: LiveService, page: Any) -> None:
     page.click("#pause")
     page.wait_for_function("document.querySelector('#current-status')?.textContent === 'paused'")
 
+    # The devices panel followed the scan's motion: each stage row shows where the API's
+    # fresh probe (the rig is idle now) finds it, not the position it had before the scan.
+    found = httpx.get(f"{service.url}/api/v1/devices", headers={"X-API-Key": key}).json()
+    for stage in ("incidence", "detection", "azimuth"):
+        want = found[stage]["position_deg"]
+        page.wait_for_function(
+            "([name, want]) => { const row = document.querySelector("
+            "`#devices tr[data-device='${name}']`);"
+            " return row && Math.abs(JSON.parse(row.title).position_deg - want) < 0.01; }",
+            arg=[stage, want], timeout=5_000)
+
     scans = httpx.get(f"{service.url}/api/v1/scans", headers={"X-API-Key": key}).json()
     scan = scans[0]
     assert scan["status"] == "paused"

@@ -96,6 +96,12 @@ def test_a_spectral_dataset_is_one_job_with_a_shared_sigma(
     with start_app(tmp_path, database_url) as client:
         dataset_id = client.post("/api/v1/datasets", json={"name": "spectrum", "rows": rows}
                                  ).json()["id"]
+        # The joint fit's intervals are linearised only: another kind is refused, not ignored.
+        for kind in ("profile", "bootstrap"):
+            refused = client.post(f"/api/v1/datasets/{dataset_id}/inversions",
+                                  json={"shared": ["sigma"], "intervals": kind, **QUICK})
+            assert refused.status_code == 422 and "intervals" in refused.text, refused.text
+        assert client.get("/api/v1/inversions").json() == []
         started = client.post(f"/api/v1/datasets/{dataset_id}/inversions",
                               json={"mode": "joint", "seed": 2, "shared": ["sigma"], **QUICK})
         assert started.status_code == 202, started.text

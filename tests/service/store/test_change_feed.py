@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import time
 
+import pytest
 from sqlalchemy import text
+from sqlalchemy.exc import PendingRollbackError
 
 from service.store import scan_repository as repo
 from service.store.db import open_database
@@ -58,3 +60,24 @@ def test_a_rolled_back_write_sends_nothing(database_url: str) -> None:
     finally:
         writer.dispose()
         reader.dispose()
+
+
+def test_a_write_cut_by_the_server_rolls_back_with_its_own_error(database_url: str) -> None:
+    """A connection cut mid-transaction (SQLAlchemy invalidates it, as on
+    `pg_terminate_backend`): the rollback that follows raises nothing of the feed's own
+    (on PostgreSQL its rollback hook did, PendingRollbackError, hiding the connection error
+    a storage retry knows), and the next session works."""
+    db = open_database(database_url)
+    try:
+        with db.sessions() as session:
+            session.execute(text("DELETE FROM audit_log WHERE id = -1"))  # marks a write
+            conn = session.connection()
+            conn.invalidate()  # what SQLAlchemy does on a disconnect error
+            with pytest.raises(PendingRollbackError):  # the transaction is gone with it
+                session.execute(text("SELECT 1"))
+            session.rollback()  # raised PendingRollbackError from the feed's rollback hook
+        with db.sessions() as session:
+            repo.add_audit(session, "someone", "after.the.cut")
+            assert session.execute(text("SELECT count(*) FROM audit_log")).scalar_one() >= 1
+    finally:
+        db.dispose()

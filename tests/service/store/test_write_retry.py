@@ -12,7 +12,7 @@ import sqlite3
 from pathlib import Path
 
 import pytest
-from sqlalchemy import create_engine, text
+from sqlalchemy import create_engine, make_url, text
 from sqlalchemy.exc import DBAPIError, IntegrityError
 
 from drivers.retry import RetryPolicy
@@ -87,6 +87,42 @@ def test_a_real_pg_terminate_backend_is_a_lost_connection() -> None:
         engine.dispose()
         admin.dispose()
     assert classify(exc) == "connection"
+
+
+@pytest.mark.skipif(not os.environ.get("TEST_DATABASE_URL"), reason="needs PostgreSQL")
+def test_a_cut_seen_by_the_raw_driver_is_a_lost_connection() -> None:
+    """The change feed's NOTIFY runs on the driver's own cursor inside the commit: a cut
+    there raises psycopg's own error, unwrapped, and it is as transient as a wrapped one."""
+    import psycopg
+
+    url = os.environ["TEST_DATABASE_URL"]
+    conninfo = make_url(url).set(drivername="postgresql").render_as_string(hide_password=False)
+    admin = create_engine(url, isolation_level="AUTOCOMMIT")
+    try:
+        with psycopg.connect(conninfo) as raw:
+            pid = raw.execute("SELECT pg_backend_pid()").fetchone()[0]
+            with admin.connect() as a:
+                a.execute(text("SELECT pg_terminate_backend(:p)"), {"p": pid})
+            exc = _raised(lambda: raw.execute("SELECT pg_notify('x', 'y')"))
+    finally:
+        admin.dispose()
+    assert type(exc).__module__.startswith("psycopg") and not isinstance(exc, DBAPIError)
+    assert classify(exc) == "connection"
+
+
+def test_a_lock_seen_by_the_raw_sqlite3_driver_is_a_lock_timeout(tmp_path: Path) -> None:
+    path = tmp_path / "db.sqlite3"
+    holder = sqlite3.connect(path, isolation_level=None)
+    holder.execute("CREATE TABLE t (x)")
+    holder.execute("BEGIN EXCLUSIVE")
+    other = sqlite3.connect(path, timeout=0)
+    try:
+        exc = _raised(lambda: other.execute("INSERT INTO t VALUES (1)"))
+    finally:
+        other.close()
+        holder.close()
+    assert isinstance(exc, sqlite3.OperationalError)
+    assert classify(exc) == "lock_timeout"
 
 
 def test_constraint_errors_and_bugs_are_not_retried(tmp_path: Path) -> None:
