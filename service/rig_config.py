@@ -14,10 +14,18 @@ Decisions where the paper is silent (docs/rig-config.example.yaml shows every fi
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    AllowInfNan,
+    BaseModel,
+    ConfigDict,
+    Field,
+    Strict,
+    ValidationError,
+    model_validator,
+)
 
 AXES = ("incidence", "detection", "azimuth")
 
@@ -184,15 +192,19 @@ FaultTwin = Literal["lctf", "analyzer", "stages", "camera"]
 FAULT_TWINS: tuple[FaultTwin, ...] = ("lctf", "analyzer", "stages", "camera")
 
 
+# A JSON number (true is not a rate of 1), finite.
+Rate = Annotated[float, Strict(), AllowInfNan(False)]
+
+
 class FaultRates(_Strict):
     """Probability (0…1) of each fault kind per opportunity on one twin (`sim.faults`)."""
 
-    drop: float = Field(0.0, ge=0, le=1, description="The reply is not sent (a timeout)")
-    corrupt: float = Field(0.0, ge=0, le=1, description="The reply has a damaged byte")
-    error: float = Field(0.0, ge=0, le=1, description="The device answers with an error")
-    alarm: float = Field(0.0, ge=0, le=1, description="A stage alarms during a move")
-    stall: float = Field(0.0, ge=0, le=1, description="A stage stops short of its target")
-    frame_timeout: float = Field(0.0, ge=0, le=1, description="The camera delivers no frame")
+    drop: Rate = Field(0.0, ge=0, le=1, description="The reply is not sent (a timeout)")
+    corrupt: Rate = Field(0.0, ge=0, le=1, description="The reply has a damaged byte")
+    error: Rate = Field(0.0, ge=0, le=1, description="The device answers with an error")
+    alarm: Rate = Field(0.0, ge=0, le=1, description="A stage alarms during a move")
+    stall: Rate = Field(0.0, ge=0, le=1, description="A stage stops short of its target")
+    frame_timeout: Rate = Field(0.0, ge=0, le=1, description="The camera delivers no frame")
 
 
 class SimConfig(_Strict):

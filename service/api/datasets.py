@@ -24,6 +24,12 @@ from service.api.inversions import JobOut
 from service.datasets import repository as repo
 from service.datasets.rows import (
     COLUMNS,
+    IGNORED,
+    MAX_ROWS,
+    NAME_MAX,
+    REQUIRED,
+    SOURCE_MAX,
+    WAVELENGTH_RANGE_NM,
     DatasetInvalid,
     RowProblem,
     check_csv,
@@ -39,20 +45,49 @@ from service.timestamps import as_utc
 
 router = APIRouter(prefix="/api/v1", tags=["datasets"])
 
+def _number(nullable: bool, **limits: float) -> dict[str, Any]:
+    return {"type": ["number", "null"] if nullable else "number", **limits}
+
+
+# What `check_json_rows` accepts, as far as a schema can say it: the geometry in this
+# project's ranges, at least one observable, a sigma only with its observable.
+_LOW, _HIGH = WAVELENGTH_RANGE_NM
 _ROW_SCHEMA = {
     "type": "object",
-    "required": ["theta_i", "theta_r", "phi", "wavelength_nm"],
-    "properties": {c: {"type": ["number", "null"]} for c in COLUMNS},
+    "required": list(REQUIRED),
+    "properties": {
+        "theta_i": _number(False, minimum=0, exclusiveMaximum=90),
+        "theta_r": _number(False, minimum=0, exclusiveMaximum=90),
+        "phi": _number(False, minimum=0, exclusiveMaximum=360),
+        "wavelength_nm": _number(False, minimum=_LOW, maximum=_HIGH),
+        "dolp": _number(True, minimum=0, maximum=1),
+        "brdf": _number(True, minimum=0),
+        "dolp_sigma": _number(True, exclusiveMinimum=0),
+        "brdf_sigma": _number(True, exclusiveMinimum=0),
+        **{name: {} for name in IGNORED},
+    },
+    "anyOf": [{"required": [obs], "properties": {obs: {"type": "number"}}}
+              for obs in ("dolp", "brdf")],
+    "dependentSchemas": {
+        f"{obs}_sigma": {"anyOf": [
+            {"properties": {f"{obs}_sigma": {"type": "null"}}},
+            {"required": [obs], "properties": {obs: {"type": "number"}}},
+        ]} for obs in ("dolp", "brdf")
+    },
     "additionalProperties": False,
 }
+# What check_meta accepts: a name with something other than white space in it.
+_NAME_SCHEMA = {"type": "string", "minLength": 1, "maxLength": NAME_MAX, "pattern": r"\S"}
 _UPLOAD_DOC = {
     "requestBody": {
         "required": True,
         "content": {
             "application/json": {"schema": {
                 "type": "object", "required": ["name", "rows"],
-                "properties": {"name": {"type": "string"}, "source": {"type": "string"},
-                               "rows": {"type": "array", "items": _ROW_SCHEMA}},
+                "properties": {"name": _NAME_SCHEMA,
+                               "source": {"type": "string", "maxLength": SOURCE_MAX},
+                               "rows": {"type": "array", "minItems": 1, "maxItems": MAX_ROWS,
+                                        "items": _ROW_SCHEMA}},
             }},
             "text/csv": {"schema": {"type": "string", "description":
                                     f"a header naming columns of {list(COLUMNS)}, then rows"}},
@@ -117,9 +152,11 @@ async def import_dataset(
     request: Request,
     services: ServicesDep,
     who: Operator,
-    name: Annotated[str | None, Query(description="CSV upload: the dataset's name")] = None,
-    source: Annotated[str | None, Query(description="CSV upload: where the data came "
-                                        "from")] = None,
+    name: Annotated[str | None, Query(
+        min_length=1, max_length=NAME_MAX, pattern=r"\S",
+        description="CSV upload: the dataset's name")] = None,
+    source: Annotated[str | None, Query(
+        max_length=SOURCE_MAX, description="CSV upload: where the data came from")] = None,
 ) -> Any:
     """Import measurements from elsewhere (JSON rows, or CSV text with name in the query).
 

@@ -34,6 +34,8 @@ class ScheduleCreate(BaseModel):
     scan: PlanRequest = Field(description="The body of `POST /api/v1/scans` to run")
     cron: str | None = Field(
         None, max_length=100,
+        # In the schema only: the server's own check gives the clearer message.
+        json_schema_extra={"pattern": r"^\s*\S+(\s+\S+){4}\s*$"},
         description="Five-field cron expression in UTC, e.g. `0 2 * * *` (02:00 daily)",
     )
     interval_s: float | None = Field(
@@ -43,7 +45,7 @@ class ScheduleCreate(BaseModel):
     start_at: datetime | None = Field(
         None, description="First run (UTC); default: the next cron time, or now + interval"
     )
-    paused: bool = Field(False, description="Create paused")
+    paused: bool = Field(False, strict=True, description="Create paused")
 
 
 class ScheduleOut(BaseModel):

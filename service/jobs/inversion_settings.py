@@ -42,7 +42,8 @@ class InversionSettings(BaseModel):
         None, description="Only these planned points"
     )
     weighted: bool = Field(
-        True, description="Weight by the stored standard errors (weighted least squares)"
+        True, strict=True,
+        description="Weight by the stored standard errors (weighted least squares)",
     )
     population_size: int = Field(32, strict=True, ge=8, le=2000, description="GA population size")
     max_generations: int = Field(30, strict=True, ge=1, le=5000, description="GA generation budget")
@@ -56,11 +57,16 @@ class InversionSettings(BaseModel):
         description="GA seed; none draws one, stored with the job",
     )
     bounds: dict[str, tuple[Number, Number]] | None = Field(
-        None, description=f"Narrower bounds per parameter ({', '.join(PARAM_NAMES)}), "
+        None,
+        json_schema_extra={"propertyNames": {"enum": list(PARAM_NAMES)}},
+        description=f"Narrower bounds per parameter ({', '.join(PARAM_NAMES)}), "
         "within the model's own"
     )
     shared: list[str] = Field(
-        default_factory=list, description="With several wavelengths (one job, a result per "
+        default_factory=list,
+        json_schema_extra={"items": {"type": "string", "enum": list(PARAM_NAMES)},
+                           "uniqueItems": True},
+        description="With several wavelengths (one job, a result per "
         f"wavelength): parameters fitted jointly across them, from {list(PARAM_NAMES)} "
         "(e.g. [\"sigma\"]: roughness is geometry, not colour); the others per wavelength"
     )
@@ -69,11 +75,13 @@ class InversionSettings(BaseModel):
         "parametric bootstrap; parameters at a bound always get a one-sided profile"
     )
     bootstrap_samples: int = Field(
-        200, ge=20, le=5000, description="Refits of the parametric bootstrap"
+        200, strict=True, ge=20, le=5000, description="Refits of the parametric bootstrap"
     )
-    compare: bool = Field(True, description="Score the paper's two reference models too")
+    compare: bool = Field(
+        True, strict=True, description="Score the paper's two reference models too"
+    )
     compare_refit: bool = Field(
-        False, description="Also refit each reference model (three more inversions)"
+        False, strict=True, description="Also refit each reference model (three more inversions)"
     )
 
     @field_validator("shadowing")

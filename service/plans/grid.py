@@ -122,7 +122,8 @@ class PlanOptions(_Request):
     repeats: int | None = Field(None, ge=1, le=100, description="Override the repeats")
     exposure: ExposurePolicy | None = Field(None, description="Override the exposure policy")
     analyzer_deg: list[float] | None = Field(
-        None, min_length=1, description="Override the analyzer angles, degrees"
+        None, min_length=3, json_schema_extra={"uniqueItems": True},
+        description="Override the analyzer angles, degrees; at least 3 distinct mod 180°",
     )
     calibrate: bool = Field(
         False, description="Measure the reference panel first (counts → BRDF calibration)"

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import io
+import re
 from typing import Any
 
 import pytest
@@ -116,6 +117,14 @@ def test_a_bad_upload_is_a_422_and_stores_nothing(client: TestClient) -> None:
                           headers={"Content-Type": "text/csv"})
     assert no_name.status_code == 422
     assert {tuple(d["loc"]) for d in no_name.json()["detail"]} == {("body", "name")}
+    # A blank name is refused, and the schema says so (what schemathesis holds it to).
+    for blank in ("", "   "):
+        r = client.post("/api/v1/datasets", json={"name": blank, "rows": _rows(1)})
+        assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", "name"]
+    body_schema = client.get("/openapi.json").json()["paths"]["/api/v1/datasets"]["post"][
+        "requestBody"]["content"]["application/json"]["schema"]
+    name_schema = body_schema["properties"]["name"]
+    assert name_schema["minLength"] == 1 and re.search(name_schema["pattern"], "   ") is None
     extra = client.post("/api/v1/datasets", json={"name": "x", "rows": _rows(1), "unit": "deg"})
     assert extra.status_code == 422 and extra.json()["detail"][0]["loc"] == ["body", "unit"]
     assert client.post("/api/v1/datasets", content=b"{", headers={

@@ -84,7 +84,10 @@ def test_bad_rates_are_refused_naming_the_field(tmp_path: Path, database_url: st
     with start(tmp_path, database_url) as api:
         for bad, field in (({"stages": {"stall": 1.5}}, "stall"),
                            ({"laser": {"drop": 0.1}}, "laser"),
-                           ({"camera": {"smoke": 0.1}}, "smoke")):
+                           ({"camera": {"smoke": 0.1}}, "smoke"),
+                           # a rate is a number: true is not read as 1, "0.1" not as 0.1
+                           ({"camera": {"frame_timeout": True}}, "frame_timeout"),
+                           ({"lctf": {"drop": "0.1"}}, "drop")):
             r = api.put("/api/v1/sim/faults", json={"rates": bad})
             assert r.status_code == 422, (bad, r.text)
             assert field in json.dumps(r.json()["detail"])
