@@ -52,6 +52,7 @@ def _number(nullable: bool, **limits: float) -> dict[str, Any]:
 # What `check_json_rows` accepts, as far as a schema can say it: the geometry in this
 # project's ranges, at least one observable, a sigma only with its observable.
 _LOW, _HIGH = WAVELENGTH_RANGE_NM
+QUERY_SOURCE_MAX = 500
 _ROW_SCHEMA = {
     "type": "object",
     "required": list(REQUIRED),
@@ -155,8 +156,11 @@ async def import_dataset(
     name: Annotated[str | None, Query(
         min_length=1, max_length=NAME_MAX, pattern=r"\S",
         description="CSV upload: the dataset's name")] = None,
+    # Shorter than a JSON body's source: the whole request line must stay within what the
+    # HTTP server reads (h11's 16 KiB), even percent-encoded.
     source: Annotated[str | None, Query(
-        max_length=SOURCE_MAX, description="CSV upload: where the data came from")] = None,
+        max_length=QUERY_SOURCE_MAX,
+        description="CSV upload: where the data came from")] = None,
 ) -> Any:
     """Import measurements from elsewhere (JSON rows, or CSV text with name in the query).
 

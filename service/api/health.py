@@ -7,6 +7,7 @@ from typing import Any
 
 from fastapi import APIRouter
 from fastapi.responses import JSONResponse
+from pydantic import BaseModel, Field
 from sqlalchemy import text
 
 from service.api.deps import ServicesDep
@@ -16,8 +17,25 @@ from service.store.write_retry import STORAGE_FAULTS
 router = APIRouter(tags=["health"])
 
 
+class HealthOut(BaseModel):
+    """What `/healthz` found, the same shape for 200 (all well) and 503 (something down)."""
 
-@router.get("/healthz")
+    ok: bool = Field(description="The database and the devices answer")
+    database: dict[str, Any] = Field(
+        description="ok, error (while unreachable), faults by kind, failing")
+    devices: dict[str, Any] = Field(
+        description="ok, failed (by device), reachable (by device), or busy with scan_id")
+    estop: bool = Field(description="The emergency-stop latch is engaged")
+    jobs: dict[str, Any] | None = Field(None, description="The inversion executor and its jobs")
+
+
+@router.get("/healthz", response_model=HealthOut, responses={503: {
+    "description": "Something is down (the body says what), or the service has not started "
+                   "(an error body)",
+    "content": {"application/json": {"schema": {"anyOf": [
+        {"$ref": "#/components/schemas/HealthOut"},
+        {"$ref": "#/components/schemas/ErrorOut"}]}}},
+}})
 async def healthz(services: ServicesDep) -> JSONResponse:
     """Unauthenticated, for supervisors and load balancers; no device is moved."""
     rt = services.running()

@@ -58,7 +58,12 @@ class InversionSettings(BaseModel):
     )
     bounds: dict[str, tuple[Number, Number]] | None = Field(
         None,
-        json_schema_extra={"propertyNames": {"enum": list(PARAM_NAMES)}},
+        json_schema_extra={
+            "propertyNames": {"enum": list(PARAM_NAMES)},
+            "properties": {name: {"type": "array", "minItems": 2, "maxItems": 2,
+                                  "items": {"type": "number", "minimum": lo, "maximum": hi}}
+                           for name, (lo, hi) in BOUNDS.items()},
+        },
         description=f"Narrower bounds per parameter ({', '.join(PARAM_NAMES)}), "
         "within the model's own"
     )

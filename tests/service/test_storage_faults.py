@@ -20,6 +20,7 @@ from sqlalchemy import create_engine, text
 from sqlalchemy.engine import make_url
 
 from drivers.retry import RetryPolicy
+from service.api.health import HealthOut
 from service.app import create_app
 from service.settings import Settings
 from tests.service.storage_faults import WriteFaults, terminate_backends, with_application_name
@@ -271,6 +272,7 @@ def test_pg_refusing_connections_pauses_and_resume_loses_nothing(
             health = api.get("/healthz")
             assert health.status_code == 503
             assert health.json()["database"]["error"].startswith("the database is unreachable")
+            HealthOut.model_validate(health.json())  # the body the schema declares for 503
         finally:
             limit(-1)
         paused = wait_for(api, scan_id, {"paused", "completed", "failed"}, timeout=30)
