@@ -30,7 +30,7 @@ figures: $(STAMP)
 ## from gir1.2-aravis-0.8, the fake camera arv-fake-gv-camera-0.8 from aravis-tools). Each is
 ## "package:command that proves it installed"; installed when missing and apt-get is at hand.
 SYSTEM_DEPS := chromium:chromium socat:socat aravis-tools:arv-fake-gv-camera-0.8 \
-	gir1.2-aravis-0.8:/usr/lib/x86_64-linux-gnu/libaravis-0.8.so.0
+	gir1.2-aravis-0.8:/usr/lib/$(shell uname -m)-linux-gnu/libaravis-0.8.so.0
 system-deps:
 	@for dep in $(SYSTEM_DEPS); do \
 	  pkg=$${dep%%:*}; probe=$${dep#*:}; \
