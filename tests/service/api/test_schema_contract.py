@@ -55,6 +55,11 @@ CONFIG = schemathesis.Config.from_dict({
         "include-path-regex": RIG_LIMITED,
         "include-method": "POST",
         "checks": {"positive_data_acceptance": {"expected-statuses": [*ACCEPTED, "422"]}},
+    }, {
+        # The event stream never ends by itself: schemathesis keeps what it sent before the
+        # read deadline. Its first line comes at once, so a short deadline checks as much.
+        "include-path": "/api/v1/events",
+        "request-timeout": 0.5,
     }],
     "checks": {"positive_data_acceptance": {"expected-statuses": ACCEPTED}},
 })
