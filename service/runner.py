@@ -460,6 +460,10 @@ class Runner:
             await _finish_quietly(store)
             await self._end(scan_id, ScanStatus.failed, str(exc))
         finally:
+            # Any other error (a bug) leaves here with the previous point's store possibly in
+            # flight: it ends first, or the orphan sweep would delete the frames it stores.
+            if store is not None and not store.done():
+                await _finish_quietly(store)
             with contextlib.suppress(Exception):
                 await self._remove_orphan_frames(scan_id)
             if self.current_scan_id == scan_id and not self._lock.locked():
