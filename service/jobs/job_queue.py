@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
+from sqlalchemy import func, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from service.events import EventBus
@@ -389,26 +390,49 @@ class JobQueue:
         return self.executor.reports(ids)
 
     def _store_reports(self, reports: dict[int, dict[str, Any]]) -> None:
+        # Conditional updates, not read-modify-write: the job's outcome is stored from
+        # another thread, and a report read before it must not write `running` over `done`
+        # (the sweep would then fail the finished job as interrupted).
         with self.sessions() as session:
             for job_id, report in reports.items():
-                job = session.get(InversionJob, job_id)
-                if job is not None and job.status in (JobStatus.queued, JobStatus.running):
-                    self._apply_report(job, report)
+                values = self._report_values(report)
+                live = (InversionJob.id == job_id,
+                        InversionJob.status.in_(leases.LIVE_STATUSES))
+                if values:
+                    session.execute(update(InversionJob).where(*live).values(**values)
+                                    .execution_options(synchronize_session=False))
+                if report.get("started"):
+                    session.execute(
+                        update(InversionJob)
+                        .where(InversionJob.id == job_id,
+                               InversionJob.status == JobStatus.queued)
+                        .values(status=JobStatus.running,
+                                started_at=func.coalesce(InversionJob.started_at, _now()))
+                        .execution_options(synchronize_session=False))
             session.commit()
 
     @staticmethod
-    def _apply_report(job: InversionJob, report: dict[str, Any]) -> None:
+    def _report_values(report: dict[str, Any]) -> dict[str, Any]:
+        """The columns a worker's report sets (not the status: see `_apply_report`)."""
+        values: dict[str, Any] = {}
+        if "worker" in report:
+            values["worker"] = str(report["worker"])
+        if report.get("generation") is not None:
+            values["generation"] = int(report["generation"])
+        if report.get("best_delta_e") is not None:
+            values["best_delta_e"] = float(report["best_delta_e"])
+        if report.get("progress") is not None:
+            values["progress"] = max(0.0, min(1.0, float(report["progress"])))
+        return values
+
+    @classmethod
+    def _apply_report(cls, job: InversionJob, report: dict[str, Any]) -> None:
+        """On a row loaded to store its outcome: the last report, then the outcome."""
         if report.get("started") and job.status == JobStatus.queued:
             job.status = JobStatus.running
             job.started_at = job.started_at or _now()
-        if "worker" in report:
-            job.worker = str(report["worker"])
-        if report.get("generation") is not None:
-            job.generation = int(report["generation"])
-        if report.get("best_delta_e") is not None:
-            job.best_delta_e = float(report["best_delta_e"])
-        if report.get("progress") is not None:
-            job.progress = max(0.0, min(1.0, float(report["progress"])))
+        for column, value in cls._report_values(report).items():
+            setattr(job, column, value)
 
     def _publish(self, kind: str, **data: Any) -> None:
         if self.bus is not None:
