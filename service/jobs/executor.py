@@ -100,6 +100,8 @@ def death_reason(exc: BaseException) -> str:
 
 # How long to wait for the scheduler to say where the jobs are.
 ANSWER_TIMEOUT_S = 5.0
+# How long to wait for a job's progress report; none is "no news".
+REPORT_TIMEOUT_S = 1.0
 # Scheduler task states in which a live worker has the task or will get it.
 _ANSWERED_STATES = frozenset({"processing", "queued", "waiting", "memory"})
 
@@ -268,6 +270,8 @@ class DaskExecutor:
         self._futures: dict[int, Any] = {}
         self._plain: dict[int, concurrent.futures.Future[Any]] = {}
         self._asker = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="dask-ask")
+        # Reports apart from the asker: a read that hangs must not delay `answering`.
+        self._reader = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="dask-read")
 
     @property
     def client(self) -> Any:
@@ -321,15 +325,31 @@ class DaskExecutor:
     def request_cancel(self, job_id: int) -> None:
         self._variable(job_id, 0).set(True)
 
-    def report(self, job_id: int) -> dict[str, Any] | None:
+    def _read_report(self, job_id: int) -> dict[str, Any] | None:
         try:
             value = self._variable(job_id, 1).get(timeout=0.5)
         except TimeoutError:
             return None
         return dict(value) if value else None
 
+    def report(self, job_id: int) -> dict[str, Any] | None:
+        return self.reports([job_id])[job_id]
+
     def reports(self, job_ids: list[int]) -> dict[int, dict[str, Any] | None]:
-        return {job_id: self.report(job_id) for job_id in job_ids}
+        # Bounded, all together: with the scheduler gone the client waits for it to come
+        # back (30 s by default), and the queue's poller, which gives up on lost jobs,
+        # would wait with it. A report not read in time is no news.
+        pending = {job_id: self._reader.submit(self._read_report, job_id)
+                   for job_id in job_ids}
+        deadline = time.monotonic() + REPORT_TIMEOUT_S
+        out: dict[int, dict[str, Any] | None] = {}
+        for job_id, future in pending.items():
+            try:
+                out[job_id] = future.result(timeout=max(0.0, deadline - time.monotonic()))
+            except concurrent.futures.TimeoutError:
+                future.cancel()
+                out[job_id] = None
+        return out
 
     def forget(self, job_id: int) -> None:
         for which in (0, 1):
@@ -362,6 +382,7 @@ class DaskExecutor:
 
     def shutdown(self) -> None:
         self._asker.shutdown(wait=False, cancel_futures=True)
+        self._reader.shutdown(wait=False, cancel_futures=True)
         self._client.close()
 
 
