@@ -207,22 +207,34 @@ def set_queued_reason(session: Session, scan_id: int, reason: str | None) -> boo
 def set_scan_status(
     session: Session, scan_id: int, status: ScanStatus, reason: str | None = None
 ) -> Scan:
-    """Set status and reason along a row of the state table (`ControlConflict` otherwise,
-    checked against the stored status in the same transaction); stamps started_at on the
-    first run and finished_at when finished."""
+    """Set status and reason along a row of the state table (`ControlConflict` otherwise);
+    stamps started_at on the first run and finished_at when finished.
+
+    The write is conditional on the status the check read, so two writers (two services on
+    one database) cannot both pass the check: the later one is judged again against what
+    the earlier one stored."""
     with _transaction(session):
-        scan = get_scan(session, scan_id)
-        command_for(scan_id, scan.status, status)
-        scan.status = status
-        scan.reason = reason
-        now = utc_now()
-        if status is ScanStatus.running and scan.started_at is None:
-            scan.started_at = now
-        if status in FINISHED_STATUSES:
-            scan.finished_at = now
-        elif status is ScanStatus.queued:
-            scan.finished_at = None  # resumed from `failed`: it is not finished any more
-        return scan
+        while True:
+            scan = session.get(Scan, scan_id, populate_existing=True)
+            if scan is None:
+                raise ScanNotFound(scan_id)
+            read = scan.status
+            command_for(scan_id, read, status)
+            now = utc_now()
+            values: dict[str, Any] = {"status": status, "reason": reason, "updated_at": now}
+            if status is ScanStatus.running and scan.started_at is None:
+                values["started_at"] = now
+            if status in FINISHED_STATUSES:
+                values["finished_at"] = now
+            elif status is ScanStatus.queued:
+                values["finished_at"] = None  # resumed from `failed`: not finished any more
+            changed = session.execute(
+                update(Scan).where(Scan.id == scan_id, Scan.status == read).values(**values)
+                .execution_options(synchronize_session=False)
+            ).rowcount
+            if changed == 1:
+                session.refresh(scan)
+                return scan
 
 
 def set_calibration(session: Session, scan_id: int, calibration: dict[str, Any]) -> Scan:

@@ -75,3 +75,33 @@ def test_a_waiting_reason_is_written_on_queued_scans_only(session: Session) -> N
     repo.set_scan_status(session, scan_id, ScanStatus.running)
     assert not repo.set_queued_reason(session, scan_id, "late")
     assert repo.queued_scans(session) == []
+
+
+def test_a_status_written_meanwhile_is_judged_not_overwritten(database, session: Session) -> None:
+    """Two writers on one database (two services): an abort lands between the check of a
+    `completed` write and the write itself. The completion is refused, the abort stands."""
+    from sqlalchemy import event, update
+
+    from service.store.scan_models import Scan
+
+    scan_id = _scan(session)
+    repo.set_scan_status(session, scan_id, ScanStatus.running)
+    armed = True
+
+    def abort_first(conn, cursor, statement: str, *args) -> None:
+        nonlocal armed
+        if armed and statement.lstrip().upper().startswith("UPDATE SCANS"):
+            armed = False
+            with database.engine.begin() as other:
+                other.execute(update(Scan).where(Scan.id == scan_id)
+                              .values(status=ScanStatus.aborted, reason="aborted by b"))
+
+    event.listen(database.engine, "before_cursor_execute", abort_first)
+    try:
+        with pytest.raises(ControlConflict, match="from aborted to completed"):
+            repo.set_scan_status(session, scan_id, ScanStatus.completed)
+    finally:
+        event.remove(database.engine, "before_cursor_execute", abort_first)
+    assert not armed
+    scan = repo.get_scan(session, scan_id)
+    assert (scan.status, scan.reason) == (ScanStatus.aborted, "aborted by b")
