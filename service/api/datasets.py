@@ -45,6 +45,7 @@ from service.timestamps import as_utc
 
 router = APIRouter(prefix="/api/v1", tags=["datasets"])
 
+
 def _number(nullable: bool, **limits: float) -> dict[str, Any]:
     return {"type": ["number", "null"] if nullable else "number", **limits}
 

@@ -17,6 +17,7 @@ from service.jobs.job_queue import JobFinished, JobQueue
 from service.store.db import Database
 from service.store.job_models import InversionJob, JobStatus
 from tests.service import job_probes
+from tests.service.write_race import commit_before_update
 
 PROBES = {
     "square": job_probes.square,
@@ -162,26 +163,16 @@ def test_a_report_read_before_the_outcome_never_writes_over_it(
     """The race CI once lost: a progress report saying "started" is stored while, in
     another thread, the job's outcome is committed. The report must not set the finished
     row back to `running` (a lease sweep would then fail the done job as interrupted)."""
-    from sqlalchemy import event, update
+    from sqlalchemy import update
 
     job_id = add_job(database, "square", 3.0)
     queue = JobQueue(database.sessions, local_executor, prepare, poll_s=0.05)
-    armed = True
-
-    def outcome_first(conn: Any, cursor: Any, statement: str, *args: Any) -> None:
-        nonlocal armed
-        if armed and statement.lstrip().upper().startswith("UPDATE INVERSION_JOBS"):
-            armed = False  # the outcome lands between the report's read and its write
-            with database.engine.begin() as other:
-                other.execute(update(InversionJob).where(InversionJob.id == job_id)
-                              .values(status=JobStatus.done, result=9.0, progress=1.0))
-
-    event.listen(database.engine, "before_cursor_execute", outcome_first)
-    try:
+    outcome = (update(InversionJob).where(InversionJob.id == job_id)
+               .values(status=JobStatus.done, result=9.0, progress=1.0))
+    # The outcome lands between the report's read and its write.
+    with commit_before_update(database.engine, "inversion_jobs", outcome) as race:
         queue._store_reports({job_id: {"started": True, "worker": "w:1", "progress": 0.5}})
-    finally:
-        event.remove(database.engine, "before_cursor_execute", outcome_first)
-    assert not armed
+    assert race.fired
     job = load(database, job_id)
     assert (job.status, job.result, job.progress) == (JobStatus.done, 9.0, 1.0)
 

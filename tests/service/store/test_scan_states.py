@@ -6,8 +6,10 @@ import pytest
 from sqlalchemy.orm import Session
 
 from service.store import scan_repository as repo
+from service.store.db import Database
 from service.store.scan_models import FINISHED_STATUSES, ScanStatus
 from service.store.scan_states import TRANSITIONS, ControlConflict, ScanCommand, allowed
+from tests.service.write_race import commit_before_update
 
 
 def _scan(session: Session) -> int:
@@ -77,31 +79,22 @@ def test_a_waiting_reason_is_written_on_queued_scans_only(session: Session) -> N
     assert repo.queued_scans(session) == []
 
 
-def test_a_status_written_meanwhile_is_judged_not_overwritten(database, session: Session) -> None:
+def test_a_status_written_meanwhile_is_judged_not_overwritten(
+    database: Database, session: Session
+) -> None:
     """Two writers on one database (two services): an abort lands between the check of a
     `completed` write and the write itself. The completion is refused, the abort stands."""
-    from sqlalchemy import event, update
+    from sqlalchemy import update
 
     from service.store.scan_models import Scan
 
     scan_id = _scan(session)
     repo.set_scan_status(session, scan_id, ScanStatus.running)
-    armed = True
-
-    def abort_first(conn, cursor, statement: str, *args) -> None:
-        nonlocal armed
-        if armed and statement.lstrip().upper().startswith("UPDATE SCANS"):
-            armed = False
-            with database.engine.begin() as other:
-                other.execute(update(Scan).where(Scan.id == scan_id)
-                              .values(status=ScanStatus.aborted, reason="aborted by b"))
-
-    event.listen(database.engine, "before_cursor_execute", abort_first)
-    try:
-        with pytest.raises(ControlConflict, match="from aborted to completed"):
-            repo.set_scan_status(session, scan_id, ScanStatus.completed)
-    finally:
-        event.remove(database.engine, "before_cursor_execute", abort_first)
-    assert not armed
+    abort = (update(Scan).where(Scan.id == scan_id)
+             .values(status=ScanStatus.aborted, reason="aborted by b"))
+    with (commit_before_update(database.engine, "scans", abort) as race,
+          pytest.raises(ControlConflict, match="from aborted to completed")):
+        repo.set_scan_status(session, scan_id, ScanStatus.completed)
+    assert race.fired
     scan = repo.get_scan(session, scan_id)
     assert (scan.status, scan.reason) == (ScanStatus.aborted, "aborted by b")
