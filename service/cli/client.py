@@ -19,6 +19,7 @@ from typing import Any
 import httpx
 import yaml
 
+from service.cli.arguments import given
 from service.cli.connection import (
     EnvFileError,
     add_connection_options,
@@ -467,12 +468,7 @@ def cmd_invert(client: ServiceClient, args: argparse.Namespace) -> ExitCode:
     body: dict[str, Any] = load_plan(args.options) if args.options else {}
     if args.joint:
         body["mode"] = "joint"
-    if args.seed is not None:
-        body["seed"] = args.seed
-    if args.model is not None:
-        body["model"] = args.model
-    if args.distribution is not None:
-        body["distribution"] = args.distribution
+    body.update(given(args, seed="seed", model="model", distribution="distribution"))
     queued = queue_job(client, data_path(args, "/inversions"), body, args, "inversion")
     if queued is None:
         return ExitCode.ok

@@ -16,6 +16,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from service.cli.arguments import given
 from service.cli.client import (
     API,
     EXIT_CODES_HELP,
@@ -51,9 +52,7 @@ def cmd_import(client: ServiceClient, args: argparse.Namespace) -> ExitCode:
     except OSError as exc:
         raise ClientError(ExitCode.usage, f"cannot read {path}: {exc}") from exc
     suffix = path.suffix.lower()
-    params = {"name": args.name or path.stem}
-    if args.source is not None:
-        params["source"] = args.source
+    params = {"name": args.name or path.stem, **given(args, source="source")}
     if suffix == ".csv":
         response = client.request("POST", f"{API}/datasets", params=params, content=data,
                                   headers={"Content-Type": "text/csv; charset=utf-8"})

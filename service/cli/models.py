@@ -15,6 +15,7 @@ import argparse
 from collections.abc import Mapping
 from typing import Any
 
+from service.cli.arguments import given
 from service.cli.client import (
     EXIT_CODES_HELP,
     ClientError,
@@ -79,10 +80,7 @@ def cmd_models(client: ServiceClient, args: argparse.Namespace) -> ExitCode:
         body["models"] = names
     if args.joint:
         body["mode"] = "joint"
-    if args.seed is not None:
-        body["seed"] = args.seed
-    if args.wavelength is not None:
-        body["wavelength_nm"] = args.wavelength
+    body.update(given(args, seed="seed", wavelength_nm="wavelength"))
     queued = queue_job(client, data_path(args, "/model-selection"), body, args,
                        "model selection")
     if queued is None:

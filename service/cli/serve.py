@@ -26,6 +26,7 @@ import sys
 from pathlib import Path
 from typing import IO, Any
 
+from service.cli.arguments import given
 from service.errors import GonioError
 
 # Imports inside `run`: `gonio --help` starts without the service, and only the process
@@ -93,13 +94,7 @@ def run(args: argparse.Namespace) -> int:
     from service.access.bootstrap import MIN_ADMIN_KEY_LENGTH
     from service.settings import Settings, settings_error_text
 
-    overrides: dict[str, object] = {}
-    if args.data_dir is not None:
-        overrides["data_dir"] = args.data_dir
-    if args.rig is not None:
-        overrides["rig_config"] = args.rig
-    if args.rig_id is not None:
-        overrides["rig_id"] = args.rig_id
+    overrides = given(args, data_dir="data_dir", rig_config="rig", rig_id="rig_id")
     try:
         settings = Settings(**overrides)  # type: ignore[arg-type]
     except ValidationError as exc:
