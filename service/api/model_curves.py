@@ -16,10 +16,11 @@ every candidate on the measured points. `GET /api/v1/model/zoo` lists the models
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from fastapi import APIRouter, Query
+from fastapi import APIRouter, Depends, Query
 
 import pbrdf
 from pbrdf import (
@@ -48,6 +49,33 @@ MaterialName = Literal[tuple(MATERIALS)]  # type: ignore[valid-type]
 Zenith = Annotated[float, Query(ge=0.0, lt=90.0, description="degrees, 0 ≤ θ < 90")]
 
 
+@dataclass(frozen=True)
+class CurveAxis:
+    """The x axis of a curve (the query parameters both curve routes take): along θr at
+    θi, φ, or along φ at θi, θr."""
+
+    theta_i: Zenith
+    vary: Annotated[Literal["theta_r", "phi"], Query(description="the axis along x")] = "theta_r"
+    theta_r: Annotated[float, Query(ge=0.0, lt=90.0, description="θr (°) when vary=phi")] = 50.0
+    phi: Annotated[float, Query(ge=0.0, le=360.0, description="φ (°) when vary=theta_r")] = 180.0
+    theta_r_max: Annotated[float, Query(gt=0.0, lt=90.0, description="end of the θr axis")] = 60.0
+    points: Annotated[int, Query(ge=2, le=721, description="samples along x")] = 121
+
+    def geometry(self) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """x, and the geometry (θi, θr, φ) at each x."""
+        if self.vary == "theta_r":
+            x = np.linspace(0.0, self.theta_r_max, self.points)
+            return x, (np.full_like(x, self.theta_i), x, np.full_like(x, self.phi))
+        x = np.linspace(0.0, 360.0, self.points)
+        return x, (np.full_like(x, self.theta_i), np.full_like(x, self.theta_r), x)
+
+    def header(self) -> dict[str, Any]:
+        """The axis as a response states it (the fixed angle the curve does not vary)."""
+        return {"vary": self.vary, "theta_i": self.theta_i,
+                "theta_r": self.theta_r if self.vary == "phi" else None,
+                "phi": self.phi if self.vary == "theta_r" else None}
+
+
 def _bounded(name: str) -> Any:
     low, high = BOUNDS[name]
     return Query(ge=low, le=high, description=f"model parameter {name}, {low} … {high}")
@@ -74,13 +102,8 @@ def _json_floats(values: np.ndarray) -> list[float | None]:
 
 @router.get("/dolp", summary="DoLP curves of this model and the two reference models")
 def model_dolp(
-    theta_i: Zenith,
+    axis: Annotated[CurveAxis, Depends()],
     _: Viewer,
-    vary: Annotated[Literal["theta_r", "phi"], Query(description="the axis along x")] = "theta_r",
-    theta_r: Annotated[float, Query(ge=0.0, lt=90.0, description="θr (°) when vary=phi")] = 50.0,
-    phi: Annotated[float, Query(ge=0.0, le=360.0, description="φ (°) when vary=theta_r")] = 180.0,
-    theta_r_max: Annotated[float, Query(gt=0.0, lt=90.0, description="end of the θr axis")] = 60.0,
-    points: Annotated[int, Query(ge=2, le=721, description="samples along x")] = 121,
     material: Annotated[MaterialName | None, Query(description="Table 1 material")] = None,
     n: Annotated[float | None, _bounded("n")] = None,
     k: Annotated[float | None, _bounded("k")] = None,
@@ -91,7 +114,7 @@ def model_dolp(
 ) -> dict[str, Any]:
     params, source = _params(material, {"n": n, "k": k, "sigma": sigma, "c": c,
                                          "rho0": rho0, "r_inf": r_inf})
-    x, geometry = _axis(theta_i, vary, theta_r, phi, theta_r_max, points)
+    x, geometry = axis.geometry()
     curves = []
     for name, variant in MODEL_VARIANTS.items():
         values = dolp(*geometry, params, **variant.options())
@@ -101,25 +124,12 @@ def model_dolp(
             "dolp": _json_floats(values),
         })
     return {
-        "vary": vary,
+        **axis.header(),
         "x": _json_floats(x),
-        "theta_i": theta_i,
-        "theta_r": theta_r if vary == "phi" else None,
-        "phi": phi if vary == "theta_r" else None,
         "params": params.as_dict(),
         "source": source,
         "curves": curves,
     }
-
-
-def _axis(theta_i: float, vary: str, theta_r: float, phi: float, theta_r_max: float,
-          points: int) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """x along θr (at θi, φ) or along φ (at θi, θr), and the geometry there."""
-    if vary == "theta_r":
-        x = np.linspace(0.0, theta_r_max, points)
-        return x, (np.full_like(x, theta_i), x, np.full_like(x, phi))
-    x = np.linspace(0.0, 360.0, points)
-    return x, (np.full_like(x, theta_i), np.full_like(x, theta_r), x)
 
 
 class SelectionNotDone(Conflict):
@@ -144,17 +154,12 @@ def selection_dolp(
     job_id: JobId,
     _: Viewer,
     services: ServicesDep,
-    theta_i: Zenith,
-    vary: Annotated[Literal["theta_r", "phi"], Query(description="the axis along x")] = "theta_r",
-    theta_r: Annotated[float, Query(ge=0.0, lt=90.0, description="θr (°) when vary=phi")] = 50.0,
-    phi: Annotated[float, Query(ge=0.0, le=360.0, description="φ (°) when vary=theta_r")] = 180.0,
-    theta_r_max: Annotated[float, Query(gt=0.0, lt=90.0, description="end of the θr axis")] = 60.0,
-    points: Annotated[int, Query(ge=2, le=721, description="samples along x")] = 121,
+    axis: Annotated[CurveAxis, Depends()],
 ) -> dict[str, Any]:
     """Each candidate at its fitted parameters, best first; 404 for a job that is not a
     model selection, 409 while it has no result."""
     result = _finished_selection(services, job_id)
-    x, geometry = _axis(theta_i, vary, theta_r, phi, theta_r_max, points)
+    x, geometry = axis.geometry()
     curves = []
     for entry in sorted(result.get("models") or (), key=lambda e: e.get("rank") or 0):
         model, distribution = str(entry["model"]), entry.get("distribution")
@@ -167,9 +172,7 @@ def selection_dolp(
                                             distribution=distribution)),
         })
     return {
-        "job_id": job_id, "vary": vary, "x": _json_floats(x), "theta_i": theta_i,
-        "theta_r": theta_r if vary == "phi" else None,
-        "phi": phi if vary == "theta_r" else None,
+        "job_id": job_id, **axis.header(), "x": _json_floats(x),
         "best": result.get("best"), "curves": curves,
     }
 
