@@ -44,6 +44,23 @@ PIXEL_FORMATS = ("Mono12", "Mono16")  # in order of preference
 BYTES_PER_PIXEL = 2
 
 
+def _feature(name: str, field: str, limits: str) -> property:
+    """A float camera feature through `arv_camera_get_<name>` / `arv_camera_set_<name>`,
+    checked against the camera's own range (the attribute `limits`) before it is written."""
+
+    def get(self: AravisCamera) -> float:
+        with self._lock:
+            return float(self._call(f"arv_camera_get_{name}"))  # type: ignore[arg-type]
+
+    def put(self: AravisCamera, value: float) -> None:
+        checked = checked_number(field, value, *getattr(self, limits), device=self.device)
+        with self._lock:
+            self._call(f"arv_camera_set_{name}", checked)
+            self._settings[field] = checked
+
+    return property(get, put)
+
+
 class AravisCamera(MeasurementRegion):
     """Satisfies `drivers.interfaces.Camera` (mono, 12-bit counts in uint16 frames)."""
 
@@ -117,7 +134,9 @@ class AravisCamera(MeasurementRegion):
         self._roi = (0, 0, self.width, self.height)
         lo, hi = c_double(), c_double()
         self._call("arv_camera_get_exposure_time_bounds", byref(lo), byref(hi))
-        self._exposure_s = float(self._call("arv_camera_get_exposure_time")) * 1e-6  # type: ignore[arg-type]
+        # The settings as read here or written since (capture's timeout needs the exposure
+        # without a register read per frame).
+        self._settings = {"exposure_us": float(self._call("arv_camera_get_exposure_time"))}  # type: ignore[arg-type]
         self.exposure_range_us = (lo.value, hi.value)
         self._call("arv_camera_get_gain_bounds", byref(lo), byref(hi))
         self.gain_range_db = (lo.value, hi.value)
@@ -140,28 +159,8 @@ class AravisCamera(MeasurementRegion):
         self._acquiring = True
 
     # --- Camera interface ---------------------------------------------------------------------
-    @property
-    def exposure_us(self) -> float:
-        with self._lock:
-            return float(self._call("arv_camera_get_exposure_time"))  # type: ignore[arg-type]
-
-    @exposure_us.setter
-    def exposure_us(self, value: float) -> None:
-        us = checked_number("exposure_us", value, *self.exposure_range_us, device=self.device)
-        with self._lock:
-            self._call("arv_camera_set_exposure_time", us)
-            self._exposure_s = us * 1e-6
-
-    @property
-    def gain_db(self) -> float:
-        with self._lock:
-            return float(self._call("arv_camera_get_gain"))  # type: ignore[arg-type]
-
-    @gain_db.setter
-    def gain_db(self, value: float) -> None:
-        db = checked_number("gain_db", value, *self.gain_range_db, device=self.device)
-        with self._lock:
-            self._call("arv_camera_set_gain", db)
+    exposure_us = _feature("exposure_time", "exposure_us", "exposure_range_us")
+    gain_db = _feature("gain", "gain_db", "gain_range_db")
 
     def identify(self) -> str:
         with self._lock:
@@ -181,7 +180,7 @@ class AravisCamera(MeasurementRegion):
                 lib.arv_stream_push_buffer(self._stream, buffer)
             self._call("arv_camera_software_trigger")
             # The frame comes after the exposure: the timeout counts from its end.
-            wait_s = self._exposure_s + self.frame_timeout_s
+            wait_s = self._settings["exposure_us"] * 1e-6 + self.frame_timeout_s
             buffer = lib.arv_stream_timeout_pop_buffer(self._stream, int(wait_s * 1e6))
             if not buffer:
                 raise DeviceTimeout(f"no frame within {wait_s:g} s (exposure + "

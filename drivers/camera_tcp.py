@@ -27,6 +27,19 @@ from drivers.errors import (
 MAX_FRAME_BYTES = 64 * 1024 * 1024
 
 
+def _twin_setting(name: str) -> property:
+    """A number the twin holds: read from its last settings reply, set by a request (whose
+    reply is the new settings, or the twin's out-of-range error)."""
+
+    def get(self: TCPCamera) -> float:
+        return float(self._settings[name])
+
+    def put(self: TCPCamera, value: float) -> None:
+        self._settings = self._request({"op": "set", name: float(value)})[0]
+
+    return property(get, put)
+
+
 class TCPCamera:
     def __init__(self, url: str, *, timeout: float = 10.0, device: str = "camera") -> None:
         parts = urlsplit(url)
@@ -83,21 +96,8 @@ class TCPCamera:
         return head, payload
 
     # --- Camera interface ------------------------------------------------------------------
-    @property
-    def exposure_us(self) -> float:
-        return float(self._settings["exposure_us"])
-
-    @exposure_us.setter
-    def exposure_us(self, value: float) -> None:
-        self._settings = self._request({"op": "set", "exposure_us": float(value)})[0]
-
-    @property
-    def gain_db(self) -> float:
-        return float(self._settings["gain_db"])
-
-    @gain_db.setter
-    def gain_db(self, value: float) -> None:
-        self._settings = self._request({"op": "set", "gain_db": float(value)})[0]
+    exposure_us = _twin_setting("exposure_us")
+    gain_db = _twin_setting("gain_db")
 
     @property
     def roi(self) -> tuple[int, int, int, int]:

@@ -42,6 +42,21 @@ def _harvester_class() -> Any:
     return Harvester
 
 
+def _feature(node_name: str, field: str) -> property:
+    """A float GenICam feature as a camera setting, checked against the camera's own limits
+    for it (the node's min and max) before it is written."""
+
+    def get(self: GenICamCamera) -> float:
+        return float(getattr(self._nm, node_name).value)
+
+    def put(self: GenICamCamera, value: float) -> None:
+        node = getattr(self._nm, node_name)
+        node.value = checked_number(field, value, float(node.min), float(node.max),
+                                    device=self.device)
+
+    return property(get, put)
+
+
 class GenICamCamera(MeasurementRegion):
     """Satisfies `drivers.interfaces.Camera` (mono, 12-bit counts in uint16 frames)."""
 
@@ -83,25 +98,8 @@ class GenICamCamera(MeasurementRegion):
 
     # --- Camera interface ----------------------------------------------------------------
 
-    @property
-    def exposure_us(self) -> float:
-        return float(self._nm.ExposureTime.value)
-
-    @exposure_us.setter
-    def exposure_us(self, value: float) -> None:
-        self._set_within_node_range(self._nm.ExposureTime, "exposure_us", value)
-
-    @property
-    def gain_db(self) -> float:
-        return float(self._nm.Gain.value)
-
-    @gain_db.setter
-    def gain_db(self, value: float) -> None:
-        self._set_within_node_range(self._nm.Gain, "gain_db", value)
-
-    def _set_within_node_range(self, node: Any, field: str, value: float) -> None:
-        lo, hi = float(node.min), float(node.max)  # the camera's own limits for this feature
-        node.value = checked_number(field, value, lo, hi, device=self.device)
+    exposure_us = _feature("ExposureTime", "exposure_us")
+    gain_db = _feature("Gain", "gain_db")
 
     def identify(self) -> str:
         nm = self._nm
