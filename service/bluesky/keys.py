@@ -51,18 +51,11 @@ GEOMETRY_KEYS = (
     Key("wavelength_nm", "nm", "gonio:lctf"),
 )
 ANALYZER_KEY = Key("analyzer_deg", "deg", "gonio:analyzer", dtype="array")
-STOKES_KEYS = (
-    Key("s0", "counts/us", "gonio:stokes"),
-    Key("s1", "counts/us", "gonio:stokes"),
-    Key("s2", "counts/us", "gonio:stokes"),
-    Key("dolp", "1", "gonio:stokes"),
-    Key("aop", "deg", "gonio:stokes"),
-    Key("s0_se", "counts/us", "gonio:stokes"),
-    Key("s1_se", "counts/us", "gonio:stokes"),
-    Key("s2_se", "counts/us", "gonio:stokes"),
-    Key("dolp_se", "1", "gonio:stokes"),
-    Key("aop_se", "deg", "gonio:stokes"),
-)
+_STOKES_UNITS = {"s0": "counts/us", "s1": "counts/us", "s2": "counts/us", "dolp": "1",
+                 "aop": "deg"}
+# The values, then their standard errors (`*_se`, in the value's unit).
+STOKES_KEYS = tuple(Key(name + suffix, unit, "gonio:stokes") for suffix in ("", "_se")
+                    for name, unit in _STOKES_UNITS.items())
 # Only a radiometrically calibrated scan has these (a single measurement never has).
 BRDF_KEYS = (Key("brdf", "1/sr", "gonio:stokes"), Key("brdf_se", "1/sr", "gonio:stokes"))
 
@@ -89,12 +82,9 @@ CAPTURE_KEYS = (
     Key("point", None, "gonio:store", dtype="integer", dtype_numpy="<i8"),
     Key("analyzer_deg", "deg", "gonio:analyzer"),
     Key("repeat", None, "gonio:camera", dtype="integer", dtype_numpy="<i8"),
-    Key("roi_mean", "counts", "gonio:camera"),
-    Key("roi_std", "counts", "gonio:camera"),
-    Key("saturated_fraction", "1", "gonio:camera"),
-    Key("dark_mean", "counts", "gonio:camera"),
-    Key("exposure_us", "us", "gonio:camera"),
-    Key("gain_db", "dB", "gonio:camera"),
+    *(Key(name, unit, "gonio:camera") for name, unit in (
+        ("roi_mean", "counts"), ("roi_std", "counts"), ("saturated_fraction", "1"),
+        ("dark_mean", "counts"), ("exposure_us", "us"), ("gain_db", "dB"))),
 )
 FRAME_KEY = Key("frame", "counts", "gonio:camera", dtype="array", dtype_numpy="<u2",
                 external=True)
