@@ -23,6 +23,7 @@ import numpy as np
 from pbrdf.batch import Geometry
 from pbrdf.materials import MATERIALS
 from pbrdf.model import TERMS
+from pbrdf.model_declaration import ModelDeclaration
 from pbrdf.params import BOUNDS, PARAM_NAMES
 
 #: A batched forward model on fixed geometry: (M, p) parameter rows → observable → (M, N).
@@ -31,21 +32,12 @@ Forward = Callable[[np.ndarray], dict[str, np.ndarray]]
 OBSERVABLES: tuple[str, ...] = ("dolp", "brdf")
 
 
-@dataclass(frozen=True)
-class FitModel:
+@dataclass(frozen=True, kw_only=True)
+class FitModel(ModelDeclaration):
     """A model's description for the inversion core (see the module doc)."""
 
-    name: str
-    names: tuple[str, ...]
-    bounds: Mapping[str, tuple[float, float]]
-    typical: Mapping[str, tuple[float, float]]
-    squared: tuple[str, ...]
     # (theta_i, theta_r, phi in degrees, model options) → the batched evaluator there.
     forward: Callable[[np.ndarray, np.ndarray, np.ndarray, Mapping[str, Any]], Forward]
-    #: Unit of each parameter ("1": dimensionless).
-    units: Mapping[str, str] = field(default_factory=dict)
-    #: Where the model's equations come from (paper, section, equations; source files).
-    citation: str = ""
     #: Microfacet distributions the model offers (option "distribution"); () if none.
     distributions: tuple[str, ...] = ()
     #: The options `forward` takes, with their defaults.

@@ -13,10 +13,8 @@ from pbrdf.zoo.catalog import ZOO, ModelError
 
 
 def _zoo_model(name: str) -> FitModel:
-    zoo = ZOO[name]
-    return FitModel(name=name, names=zoo.names, bounds=zoo.bounds, typical=zoo.typical,
-                    squared=zoo.squared, forward=forward_for(name), units=zoo.units,
-                    citation=zoo.citation, distributions=DISTRIBUTIONS, options=dict(OPTIONS))
+    return FitModel(**ZOO[name].declared(), forward=forward_for(name),
+                    distributions=DISTRIBUTIONS, options=dict(OPTIONS))
 
 
 MODELS: dict[str, FitModel] = {"paper": PBRDF, **{name: _zoo_model(name) for name in ZOO}}

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pbrdf.microfacet import DISTRIBUTIONS
+from pbrdf.model_declaration import ModelDeclaration
 from pbrdf.params import ParamsError
 
 INTERNAL: tuple[str, ...] = ("n", "k", "alpha", "ks", "kd")
@@ -49,17 +50,10 @@ class ParamNamesError(ParamsError):
                             + "; ".join(parts))
 
 
-@dataclass(frozen=True)
-class ZooSpec:
+@dataclass(frozen=True, kw_only=True)
+class ZooSpec(ModelDeclaration):
     """One zoo model's description (the registry turns it into a `FitModel`)."""
 
-    name: str
-    names: tuple[str, ...]
-    bounds: Mapping[str, tuple[float, float]]
-    typical: Mapping[str, tuple[float, float]]
-    units: Mapping[str, str]
-    squared: tuple[str, ...]
-    citation: str
     diffuse: str  # one of DIFFUSE_KINDS
     # Internal column ← the model's parameter name, or a constant.
     internal: Mapping[str, str | float]
