@@ -2,8 +2,10 @@
 
 One per-point model (`_point`) on one per-point geometry (`_geometry`), run by
 
-* the one-shot kernels (`dolp_*`, `mueller_*`, `stokes_*`): each point from its angles to its
-  output in one loop (`pbrdf.dolp`, `pbrdf.mueller`, … with ``model=``), and
+* the one-shot kernels (`dolp_*`, `mueller_*`): each point from its angles to its output in
+  one loop (`pbrdf.dolp`, `pbrdf.mueller`, … with ``model=``; `stokes_out` and `aop` read the
+  Mueller matrix's first column: two calls a twin or a plot makes on few points, not worth
+  kernels of their own to compile), and
 * the batch kernels (`batch_*`): a population × geometries prepared once (`prepare`), the
   `FitModel.forward` of the zoo models.
 
@@ -196,28 +198,6 @@ def dolp_parallel(ti, tr, ph, p, kind, dist, out):  # fmt: skip
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _stokes_one(ti, tr, ph, p, kind, dist, out, i) -> None:
-    _, f00, f10, f20 = _first_column(_geometry(ti, tr, ph), p, kind, dist)
-    out[i, 0] = f00
-    out[i, 1] = f10
-    out[i, 2] = f20
-
-
-@numba.njit(cache=True, error_model="numpy")
-def stokes_serial(ti, tr, ph, p, kind, dist, out):  # fmt: skip
-    q = _constants(p)
-    for i in range(ti.shape[0]):
-        _stokes_one(ti[i], tr[i], ph[i], q, kind, dist, out, i)
-
-
-@numba.njit(cache=True, parallel=True, error_model="numpy")
-def stokes_parallel(ti, tr, ph, p, kind, dist, out):  # fmt: skip
-    q = _constants(p)
-    for i in numba.prange(ti.shape[0]):
-        _stokes_one(ti[i], tr[i], ph[i], q, kind, dist, out, i)
-
-
-@numba.njit(cache=True, inline="always", error_model="numpy")
 def _mueller_one(ti, tr, ph, p, kind, dist, out, i) -> None:
     g = _geometry(ti, tr, ph)
     amp, _, _, w, a_i, b_i, a_r, b_r = _point(g, p, kind, dist)
@@ -353,14 +333,11 @@ def one_shot(what: str, ti: np.ndarray, tr: np.ndarray, ph: np.ndarray,
     if what == "dolp":
         out = np.empty(n)
         kernels = (dolp_parallel, dolp_serial)
-    elif what == "mueller":
+    else:  # the Stokes vector out for unpolarised light is the Mueller matrix's first column
         out = np.empty((n, 4, 4))
         kernels = (mueller_parallel, mueller_serial)
-    else:
-        out = np.empty((n, 3))
-        kernels = (stokes_parallel, stokes_serial)
     launch(*kernels, (ti, tr, ph, p, kind, dist, out), n >= PARALLEL_THRESHOLD // 4)
-    return out
+    return np.ascontiguousarray(out[:, :3, 0]) if what == "stokes" else out
 
 
 def prepare(ti: np.ndarray, tr: np.ndarray, ph: np.ndarray) -> np.ndarray:

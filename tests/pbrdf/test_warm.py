@@ -69,5 +69,5 @@ def test_after_the_warm_step_a_fresh_process_compiles_nothing() -> None:
         "mueller_parallel")} <= set(misses)
     assert {f"pbrdf.zoo.kernels.{name}" for name in (
         "prepare_serial", "batch_serial", "batch_parallel", "dolp_serial", "dolp_parallel",
-        "mueller_serial", "mueller_parallel", "stokes_serial", "stokes_parallel")} <= set(misses)
+        "mueller_serial", "mueller_parallel")} <= set(misses)
     assert all(v == 0 for v in misses.values()), misses
