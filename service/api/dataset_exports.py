@@ -8,10 +8,15 @@ from fastapi import APIRouter, Response
 
 from service.api.deps import SessionDep, Viewer
 from service.api.ids import DatasetId
-from service.api.tables import Format, download, strict_json, table_download
+from service.api.tables import (
+    Format,
+    download_responses,
+    json_download,
+    table_download,
+)
 from service.datasets import repository as repo
 from service.datasets.rows import COLUMNS
-from service.timestamps import iso_utc
+from service.exports import documents
 
 router = APIRouter(prefix="/api/v1/exports", tags=["exports"])
 
@@ -19,7 +24,7 @@ ROW_FIELDS = ("row_index", *COLUMNS)
 
 
 @router.get("/datasets/{dataset_id}/rows", response_class=Response,
-            responses={200: {"content": {"text/csv": {}, "application/json": {}}}})
+            responses=download_responses("text/csv", "application/json"))
 def export_rows(dataset_id: DatasetId, session: SessionDep, _who: Viewer, format: Format = "csv"
                 ) -> Response:
     """One line per imported row: row_index, angles (deg), λ (nm), DoLP, BRDF (sr⁻¹) and
@@ -30,18 +35,7 @@ def export_rows(dataset_id: DatasetId, session: SessionDep, _who: Viewer, format
 
 
 @router.get("/datasets/{dataset_id}", response_class=Response,
-            responses={200: {"content": {"application/json": {}}}})
+            responses=download_responses("application/json"))
 def export_dataset(dataset_id: DatasetId, session: SessionDep, _who: Viewer) -> Response:
     """The whole dataset as one JSON document: record, summary, rows."""
-    dataset = repo.get_dataset(session, dataset_id)
-    document = {
-        "format": "gonio-dataset-export/1",
-        "dataset": {
-            "id": dataset.id, "name": dataset.name, "source": dataset.source,
-            "row_count": dataset.row_count, "created_by": dataset.created_by,
-            "created_at": iso_utc(dataset.created_at),
-            "summary": repo.summary(session, dataset_id),
-        },
-        "rows": repo.row_records(session, dataset_id),
-    }
-    return download(strict_json(document), "application/json", f"dataset-{dataset_id}.json")
+    return json_download(documents.dataset(session, dataset_id), f"dataset-{dataset_id}")

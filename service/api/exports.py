@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 import tempfile
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Literal
 
 from fastapi import APIRouter, Query, Response
 from fastapi.responses import FileResponse
@@ -21,12 +21,17 @@ from starlette.background import BackgroundTask
 
 from service.api.deps import ServicesDep, SessionDep, Viewer
 from service.api.ids import JobId, ScanId
-from service.api.tables import Format, download, strict_json, table_download
+from service.api.tables import (
+    Format,
+    download_responses,
+    json_download,
+    table_download,
+)
 from service.errors import InvalidInput
+from service.exports import documents
 from service.exports.nexus import write_scan
 from service.exports.scan_source import scan_for_export
 from service.jobs.inversion_job import code_version
-from service.store import job_repository as jobs_repo
 from service.store import scan_repository as repo
 from service.store.records import CAPTURE_COLUMNS, STOKES_COLUMNS
 
@@ -36,38 +41,30 @@ ScanFormat = Annotated[Literal["json", "nexus"], Query(
     description="json (default): one JSON document; nexus: one NeXus/HDF5 file (.nxs)")]
 NEXUS_TYPE = "application/x-hdf5"
 
-def stokes_records(session: Session, scan_id: int) -> list[dict[str, Any]]:
-    return [r.as_dict() for r in repo.stokes_rows(session, scan_id)]
-
-
-def capture_records(session: Session, scan_id: int) -> list[dict[str, Any]]:
-    return [c.as_dict() for c in repo.captures_of(session, scan_id)]
-
-
 @router.get("/scans/{scan_id}/stokes", response_class=Response,
-            responses={200: {"content": {"text/csv": {}, "application/json": {}}}})
+            responses=download_responses("text/csv", "application/json"))
 def export_stokes(scan_id: ScanId, session: SessionDep, _who: Viewer, format: Format = "csv"
                   ) -> Response:
     """One row per measured geometry: angles (deg), λ (nm), S0, S1, S2, DoLP, AoP (deg),
     their standard errors, BRDF (sr⁻¹) when calibrated."""
     repo.get_scan(session, scan_id)
-    return table_download(STOKES_COLUMNS, stokes_records(session, scan_id), format,
+    return table_download(STOKES_COLUMNS, documents.stokes_records(session, scan_id), format,
                   f"scan-{scan_id}-stokes")
 
 
 @router.get("/scans/{scan_id}/captures", response_class=Response,
-            responses={200: {"content": {"text/csv": {}, "application/json": {}}}})
+            responses=download_responses("text/csv", "application/json"))
 def export_captures(scan_id: ScanId, session: SessionDep, _who: Viewer, format: Format = "csv"
                     ) -> Response:
     """One row per capture (analyzer angle × repeat at a geometry): ROI statistics in
     counts, dark level, exposure (µs), gain (dB), time, frame file."""
     repo.get_scan(session, scan_id)
-    return table_download(CAPTURE_COLUMNS, capture_records(session, scan_id), format,
+    return table_download(CAPTURE_COLUMNS, documents.capture_records(session, scan_id), format,
                   f"scan-{scan_id}-captures")
 
 
 @router.get("/scans/{scan_id}", response_class=Response,
-            responses={200: {"content": {"application/json": {}, NEXUS_TYPE: {}}}})
+            responses=download_responses("application/json", NEXUS_TYPE))
 def export_scan(
     scan_id: ScanId, session: SessionDep, services: ServicesDep, _who: Viewer,
     format: ScanFormat = "json",
@@ -83,23 +80,7 @@ def export_scan(
     if frames:
         raise InvalidInput(["query", "frames"], "frames=true needs format=nexus (the JSON "
                            "document names each capture's frame file)")
-    scan = repo.get_scan(session, scan_id)
-    document = {
-        "format": "gonio-scan-export/1",
-        "scan": {
-            "id": scan.id, "rig_id": scan.rig_id, "status": scan.status.value,
-            "reason": scan.reason, "preset": scan.preset,
-            "sample": {"name": scan.sample.name, "material": scan.sample.material},
-            "created_by": scan.created_by,
-            "created_at": scan.created_at,
-            "started_at": scan.started_at,
-            "finished_at": scan.finished_at,
-            "plan": scan.plan, "rig_config": scan.rig_config, "calibration": scan.calibration,
-        },
-        "stokes": stokes_records(session, scan_id),
-        "captures": capture_records(session, scan_id),
-    }
-    return download(strict_json(document), "application/json", f"scan-{scan_id}.json")
+    return json_download(documents.scan(session, scan_id), f"scan-{scan_id}")
 
 
 def _nexus(scan_id: int, session: Session, services: ServicesDep, *, frames: bool
@@ -120,18 +101,7 @@ def _nexus(scan_id: int, session: Session, services: ServicesDep, *, frames: boo
 
 
 @router.get("/inversions/{job_id}", response_class=Response,
-            responses={200: {"content": {"application/json": {}}}})
+            responses=download_responses("application/json"))
 def export_inversion(job_id: JobId, session: SessionDep, _who: Viewer) -> Response:
     """An inversion job's result with the settings and code version that produced it."""
-    job = jobs_repo.get_job(session, job_id)
-    document = {
-        "format": "gonio-inversion-export/1",
-        "job_id": job.id, "scan_id": job.scan_id, "dataset_id": job.dataset_id,
-        "status": job.status.value,
-        "error": job.error, "settings": job.settings, "code_version": job.code_version,
-        "created_by": job.created_by,
-        "created_at": job.created_at,
-        "finished_at": job.finished_at,
-        "result": job.result,
-    }
-    return download(strict_json(document), "application/json", f"inversion-{job_id}.json")
+    return json_download(documents.inversion(session, job_id), f"inversion-{job_id}")

@@ -17,7 +17,7 @@ from fastapi import APIRouter, Query, Response
 from service.api.deps import ServicesDep, Viewer
 from service.api.ids import JobId
 from service.api.inversions import load_job
-from service.api.tables import download
+from service.api.tables import download, download_responses
 from service.exports.mitsuba_material import mitsuba_material
 from service.exports.pbsdf_material import fitted_pbsdf
 
@@ -42,7 +42,7 @@ async def inversion_as_mitsuba(
 
 
 @router.get("/inversions/{job_id}/pbsdf", response_class=Response,
-            responses={200: {"content": {"application/octet-stream": {}}}})
+            responses=download_responses("application/octet-stream"))
 async def inversion_as_pbsdf(
     job_id: JobId, services: ServicesDep, _who: Viewer,
     theta_steps: Annotated[int, Query(ge=2, le=91, description="Grid steps of θh and θd "

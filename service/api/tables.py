@@ -65,6 +65,16 @@ def download(body: bytes, media_type: str, filename: str) -> Response:
     )
 
 
+def json_download(document: Any, stem: str) -> Response:
+    """`document` as strict JSON, saved as `{stem}.json`."""
+    return download(strict_json(document), "application/json", f"{stem}.json")
+
+
+def download_responses(*media_types: str) -> dict[int | str, dict[str, Any]]:
+    """The OpenAPI `responses` of a download route answering one of `media_types`."""
+    return {200: {"content": {media_type: {} for media_type in media_types}}}
+
+
 # The `format` query of a table export.
 Format = Annotated[Literal["csv", "json"], Query(description="csv (default) or json")]
 
@@ -74,4 +84,4 @@ def table_download(columns: tuple[str, ...], records: list[dict[str, Any]], fmt:
     """A table as a file to save: `stem`.csv (`columns` in order) or `stem`.json."""
     if fmt == "csv":
         return download(csv_table(columns, records), "text/csv", f"{stem}.csv")
-    return download(strict_json(records), "application/json", f"{stem}.json")
+    return json_download(records, stem)
