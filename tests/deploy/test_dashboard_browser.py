@@ -7,7 +7,6 @@ points with the model curves. The screenshot is kept at test-artifacts/dashboard
 
 from __future__ import annotations
 
-import shutil
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -15,17 +14,12 @@ from typing import Any
 import httpx
 import pytest
 
+from tests.deploy.dashboard_page import TIMEOUT_MS, browser  # noqa: F401 - fixture
 from tests.service.live_service import LiveService, running_service
 
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACT = ROOT / "test-artifacts" / "dashboard.png"
 FAILURE = ROOT / "test-artifacts" / "dashboard-failure.png"
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = [
-    "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-    "--disable-component-update", "--disable-sync", "--no-first-run",
-]
-TIMEOUT_MS = 60_000
 
 
 @pytest.fixture(scope="module")
@@ -34,27 +28,8 @@ def service(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveService]:
         yield live
 
 
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Any]:
-    if not CHROMIUM.exists():
-        found = shutil.which("chromium")
-        pytest.fail(
-            f"Chromium is not installed at {CHROMIUM}{f' (found {found})' if found else ''}: "
-            "run `apt-get install -y chromium` (.ci/run does this). The dashboard is tested "
-            "in a real browser, so this test fails rather than skips."
-        )
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as pw:
-        b = pw.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
-        try:
-            yield b
-        finally:
-            b.close()
-
-
 def test_dashboard_watch_a_scan_pause_it_and_see_the_plots(
-    service: LiveService, browser: Any
+    service: LiveService, browser: Any  # noqa: F811 - the fixture's value
 ) -> None:
     # Playwright evaluates wait_for_function's predicate with eval, which the page's CSP
     # forbids, as it should; the CSP itself is checked in test_docs_browser.py.

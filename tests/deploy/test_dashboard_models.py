@@ -16,7 +16,7 @@ from typing import Any
 import httpx
 import pytest
 
-from tests.deploy.test_dashboard_browser import CHROMIUM, CHROMIUM_ARGS, TIMEOUT_MS
+from tests.deploy.dashboard_page import browser, signed_in  # noqa: F401 - fixture
 from tests.service.live_service import LiveService, running_service
 from tests.xdist_groups import CPU_BOUND
 
@@ -48,10 +48,9 @@ def _until(fetch: Any, done: Any, what: str, seconds: float = 240.0) -> Any:
         time.sleep(0.3)
 
 
-def test_a_model_selection_is_drawn_with_every_candidate(service: LiveService) -> None:
-    if not CHROMIUM.exists():
-        pytest.fail(f"Chromium is not installed at {CHROMIUM}: run `apt-get install -y "
-                    "chromium` (make system-deps)")
+def test_a_model_selection_is_drawn_with_every_candidate(
+    service: LiveService, browser: Any  # noqa: F811 - the fixture's value
+) -> None:
     key = service.create_key("models-operator", "operator")
     http = httpx.Client(base_url=service.url, headers={"X-API-Key": key}, timeout=30)
     scan = http.post("/api/v1/scans", json=PLAN)
@@ -69,49 +68,35 @@ def test_a_model_selection_is_drawn_with_every_candidate(service: LiveService) -
     on_fig8 = 7
     on_fig10 = 11
 
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
-        page = browser.new_page(viewport={"width": 1400, "height": 1100}, bypass_csp=True)
-        errors: list[str] = []
-        page.on("pageerror", lambda exc: errors.append(str(exc)))
-        page.set_default_timeout(TIMEOUT_MS)
-        try:
-            page.goto(service.url + "/")
-            page.fill("#api-key", key)
-            page.click("#key-form button")
-            page.wait_for_selector(f"#inversions tr[data-job='{job['id']}']")
-            assert "models" in page.inner_text(f"#inversions tr[data-job='{job['id']}']")
-            page.click(f"#inversions tr[data-job='{job['id']}']")
-            page.wait_for_selector("#model-ranking")
-            rows = page.locator("#model-ranking tbody tr")
-            assert rows.count() == candidates
-            assert page.locator(f"#model-ranking tr.best[data-model='{job['result']['best']}']"
-                                ).count() == 1
-            header = page.inner_text("#model-ranking thead")
-            for column in ("χ²/dof", "AIC", "BIC", "CV RMSE DoLP"):
-                assert column in header
-            assert job["result"]["best"] in page.inner_text("#selection-verdict")
-            for axis in ("theta_r", "phi"):
-                plot = page.locator(f"#inversion-detail .residual-plot[data-axis={axis}]")
-                assert plot.locator(".series-points circle").count() > 0
-            # every candidate's curve over the measured points, on both figures
-            page.select_option("#plot-theta-i", "40")
-            count = "document.querySelectorAll('{}').length === {}"
-            page.wait_for_function(" && ".join([
-                count.format("#fig8 .series-line", candidates),
-                count.format("#fig8 .series-points circle", on_fig8),
-                count.format("#fig10 .series-line", candidates),
-                count.format("#fig10 .series-points circle", on_fig10),
-            ]))
-            assert "model selection" in page.inner_text("#model-note")
-            legend = page.inner_text("#fig8")
-            assert all(e["model"] in legend for e in job["result"]["models"])
-            ARTIFACT.parent.mkdir(parents=True, exist_ok=True)
-            page.evaluate("window.scrollTo(0, 0)")
-            page.screenshot(path=str(ARTIFACT), full_page=True)
-        finally:
-            page.close()
-            browser.close()
+    with signed_in(browser, service, key, height=1100) as (page, errors):
+        page.wait_for_selector(f"#inversions tr[data-job='{job['id']}']")
+        assert "models" in page.inner_text(f"#inversions tr[data-job='{job['id']}']")
+        page.click(f"#inversions tr[data-job='{job['id']}']")
+        page.wait_for_selector("#model-ranking")
+        rows = page.locator("#model-ranking tbody tr")
+        assert rows.count() == candidates
+        assert page.locator(f"#model-ranking tr.best[data-model='{job['result']['best']}']"
+                            ).count() == 1
+        header = page.inner_text("#model-ranking thead")
+        for column in ("χ²/dof", "AIC", "BIC", "CV RMSE DoLP"):
+            assert column in header
+        assert job["result"]["best"] in page.inner_text("#selection-verdict")
+        for axis in ("theta_r", "phi"):
+            plot = page.locator(f"#inversion-detail .residual-plot[data-axis={axis}]")
+            assert plot.locator(".series-points circle").count() > 0
+        # every candidate's curve over the measured points, on both figures
+        page.select_option("#plot-theta-i", "40")
+        count = "document.querySelectorAll('{}').length === {}"
+        page.wait_for_function(" && ".join([
+            count.format("#fig8 .series-line", candidates),
+            count.format("#fig8 .series-points circle", on_fig8),
+            count.format("#fig10 .series-line", candidates),
+            count.format("#fig10 .series-points circle", on_fig10),
+        ]))
+        assert "model selection" in page.inner_text("#model-note")
+        legend = page.inner_text("#fig8")
+        assert all(e["model"] in legend for e in job["result"]["models"])
+        ARTIFACT.parent.mkdir(parents=True, exist_ok=True)
+        page.evaluate("window.scrollTo(0, 0)")
+        page.screenshot(path=str(ARTIFACT), full_page=True)
     assert not errors, f"JavaScript errors on the page: {errors}"

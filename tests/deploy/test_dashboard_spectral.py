@@ -18,7 +18,7 @@ import pytest
 
 import pbrdf
 from pbrdf.batch import Geometry
-from tests.deploy.test_dashboard_browser import CHROMIUM, CHROMIUM_ARGS, TIMEOUT_MS
+from tests.deploy.dashboard_page import browser, signed_in  # noqa: F401 - fixture
 from tests.service.live_service import LiveService, running_service
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -48,10 +48,9 @@ def _rows() -> list[dict[str, float]]:
     return rows
 
 
-def test_a_spectral_job_is_plotted_against_wavelength(service: LiveService) -> None:
-    if not CHROMIUM.exists():
-        pytest.fail(f"Chromium is not installed at {CHROMIUM}: run `apt-get install -y "
-                    "chromium` (make system-deps)")
+def test_a_spectral_job_is_plotted_against_wavelength(
+    service: LiveService, browser: Any  # noqa: F811 - the fixture's value
+) -> None:
     key = service.create_key("spectral-operator", "operator")
     http = httpx.Client(base_url=service.url, headers={"X-API-Key": key}, timeout=30)
     dataset = http.post("/api/v1/datasets", json={"name": "three colours", "rows": _rows()})
@@ -68,29 +67,16 @@ def test_a_spectral_job_is_plotted_against_wavelength(service: LiveService) -> N
     assert job["status"] == "done", job
     http.close()
 
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
-        # Playwright evaluates wait_for_function's predicate with eval, which the page's CSP
-        # forbids, as it should; the CSP itself is checked in test_docs_browser.py.
-        page = browser.new_page(viewport={"width": 1400, "height": 1000}, bypass_csp=True)
-        errors: list[str] = []
-        page.on("pageerror", lambda exc: errors.append(str(exc)))
-        page.set_default_timeout(TIMEOUT_MS)
+    with signed_in(browser, service, key) as (page, errors):
         try:
-            _look(page, service, key, job)
+            _look(page, job)
         finally:
             ARTIFACT.parent.mkdir(parents=True, exist_ok=True)
             page.screenshot(path=str(ARTIFACT), full_page=True)
-            browser.close()
     assert not errors, errors
 
 
-def _look(page: Any, service: LiveService, key: str, job: dict[str, Any]) -> None:
-    page.goto(service.url + "/")
-    page.fill("#api-key", key)
-    page.click("#key-form button")
+def _look(page: Any, job: dict[str, Any]) -> None:
     row = f"#inversions tr[data-job='{job['id']}']"
     page.wait_for_selector(row)
     assert "dataset" in page.inner_text(row)

@@ -9,7 +9,8 @@ from typing import Any
 
 import httpx
 
-from tests.deploy.test_dashboard_browser import TIMEOUT_MS, browser, service  # noqa: F401
+from tests.deploy.dashboard_page import browser, signed_in  # noqa: F401 - fixture
+from tests.deploy.test_dashboard_browser import service  # noqa: F401 - fixture
 from tests.service.live_service import LiveService
 from tests.service.ops_app import wait_until
 
@@ -44,16 +45,7 @@ def test_a_viewer_sees_disabled_controls_and_the_fit_of_the_plotted_scan(
                lambda j: j["status"] == "done", f"inversion {job_id}", polls=6000)
 
     viewer = service.create_key("dashboard-viewer", "viewer")
-    # Playwright evaluates wait_for_function's predicate with eval, which the page's CSP
-    # forbids, as it should; the CSP itself is checked in test_docs_browser.py.
-    page = browser.new_page(viewport={"width": 1400, "height": 1000}, bypass_csp=True)
-    errors: list[str] = []
-    page.on("pageerror", lambda exc: errors.append(str(exc)))
-    page.set_default_timeout(TIMEOUT_MS)
-    try:
-        page.goto(service.url + "/")
-        page.fill("#api-key", viewer)
-        page.click("#key-form button")
+    with signed_in(browser, service, viewer) as (page, errors):
         page.wait_for_function(
             "document.querySelector('#whoami').textContent.includes('viewer')")
         assert "watch only" in page.inner_text("#whoami")
@@ -92,5 +84,4 @@ def test_a_viewer_sees_disabled_controls_and_the_fit_of_the_plotted_scan(
         released = httpx.post(f"{service.url}/api/v1/estop/release", headers=admin, timeout=30)
         assert released.status_code == 200, released.text
         assert not errors, f"JavaScript errors on the page: {errors}"
-    finally:
-        page.close()
+

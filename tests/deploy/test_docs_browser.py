@@ -10,7 +10,7 @@ from typing import Any
 
 import pytest
 
-from tests.deploy.test_dashboard_browser import TIMEOUT_MS, browser  # noqa: F401 - fixture
+from tests.deploy.dashboard_page import TIMEOUT_MS, browser  # noqa: F401 - fixture
 from tests.service.live_service import LiveService, running_service
 
 

@@ -20,3 +20,18 @@ def synthetic(
     """Noise-free (DoLP, F00) of the project's forward model."""
     result = Geometry(*geometry).evaluate(params.to_array()[None, :], shadowing=shadowing)
     return np.asarray(result.dolp)[0], np.asarray(result.f00)[0]
+
+
+def measured(
+    params: Params,
+    geometry: tuple[np.ndarray, np.ndarray, np.ndarray],
+    *,
+    seed: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(DoLP, BRDF, true F00): the first two as a rig measures them, the model's values with
+    Gaussian noise, DoLP 0.005 absolute (clipped to [0, 1]) then BRDF 1 % relative, drawn in
+    that order from one generator seeded `seed`."""
+    dolp, f00 = synthetic(params, geometry)
+    rng = np.random.default_rng(seed)
+    noisy = np.clip(dolp + 0.005 * rng.standard_normal(dolp.size), 0.0, 1.0)
+    return noisy, f00 * (1.0 + 0.01 * rng.standard_normal(f00.size)), f00

@@ -10,7 +10,7 @@ import pytest
 from pbrdf.compare import compare, improvement_percent
 from pbrdf.inversion import InversionInputError
 from pbrdf.materials import MATERIALS
-from tests.pbrdf.inversion_sets import section_31_set, synthetic
+from tests.pbrdf.inversion_sets import measured, section_31_set, synthetic
 
 GEOMETRY = section_31_set()
 
@@ -38,8 +38,7 @@ def specular_only_dolp(theta_i, theta_r, phi, n: float, k: float) -> np.ndarray:
 
 def test_same_parameter_scores_and_what_each_reference_is() -> None:
     truth = MATERIALS["polypropylene"]
-    dolp, _ = synthetic(truth, GEOMETRY)
-    noisy = np.clip(dolp + 0.005 * np.random.default_rng(1).standard_normal(dolp.size), 0, 1)
+    noisy, _, _ = measured(truth, GEOMETRY, seed=1)
     result = compare(*GEOMETRY, noisy, params=truth, refit=False)
     assert result.params_source == "given" and result.rmse_refitted is None
     assert 0.004 < result.rmse < 0.006  # the model that made the data: the noise level
@@ -94,8 +93,7 @@ def test_the_zoo_models_are_listed_refitted(monkeypatch: pytest.MonkeyPatch) -> 
     from tests.pbrdf.toy_models import TOYS, _geometry, toy_observables
 
     monkeypatch.setattr(pbrdf, "MODELS", {"paper": PBRDF, **TOYS}, raising=False)
-    dolp, _ = synthetic(MATERIALS["polypropylene"], GEOMETRY)
-    noisy = np.clip(dolp + 0.005 * np.random.default_rng(3).standard_normal(dolp.size), 0, 1)
+    noisy, _, _ = measured(MATERIALS["polypropylene"], GEOMETRY, seed=3)
     result = compare(*GEOMETRY, noisy, refit=True, seed=1,
                      bounds={"n": (1.2, 2.0), "sigma": (0.05, 0.9)})
     assert [z.model for z in result.zoo] == ["toy2", "toy3"]

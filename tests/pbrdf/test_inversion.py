@@ -12,7 +12,7 @@ from pbrdf.batch import Geometry
 from pbrdf.inversion import InversionInputError, invert
 from pbrdf.materials import MATERIALS
 from pbrdf.params import BOUNDS, PARAM_NAMES
-from tests.pbrdf.inversion_sets import section_31_set, synthetic, training_set_7
+from tests.pbrdf.inversion_sets import measured, section_31_set, synthetic, training_set_7
 
 GEOMETRY = section_31_set()
 
@@ -37,8 +37,7 @@ def test_noise_free_data_recovers_every_parameter(name: str) -> None:
 
 def test_same_seed_same_result_different_seed_same_optimum() -> None:
     truth = MATERIALS["alumina_99"]
-    dolp, _ = synthetic(truth, GEOMETRY)
-    noisy = np.clip(dolp + 0.005 * np.random.default_rng(5).standard_normal(dolp.size), 0, 1)
+    noisy, _, _ = measured(truth, GEOMETRY, seed=5)
     a = invert(*GEOMETRY, noisy, seed=3)
     b = invert(*GEOMETRY, noisy, seed=3)
     c = invert(*GEOMETRY, noisy, seed=4)
@@ -50,8 +49,7 @@ def test_same_seed_same_result_different_seed_same_optimum() -> None:
 
 def test_result_reports_eq11_eq12_and_is_json_serialisable() -> None:
     truth = MATERIALS["iron"]
-    dolp, _ = synthetic(truth, GEOMETRY)
-    noisy = np.clip(dolp + 0.005 * np.random.default_rng(6).standard_normal(dolp.size), 0, 1)
+    noisy, _, _ = measured(truth, GEOMETRY, seed=6)
     result = invert(*GEOMETRY, noisy, seed=0)
     model = Geometry(*GEOMETRY).evaluate(result.params).dolp[0]
     assert result.delta_e == pytest.approx(np.sum((model - noisy) ** 2) / np.sum(noisy**2))
@@ -115,8 +113,7 @@ def test_narrowed_bounds_are_respected() -> None:
 
 def test_constant_sigma_has_the_eq11_minimum_and_absolute_errors() -> None:
     truth = MATERIALS["alumina_99"]
-    dolp, _ = synthetic(truth, GEOMETRY)
-    noisy = np.clip(dolp + 0.005 * np.random.default_rng(8).standard_normal(dolp.size), 0, 1)
+    noisy, _, _ = measured(truth, GEOMETRY, seed=8)
     plain = invert(*GEOMETRY, noisy, seed=0)
     weighted = invert(*GEOMETRY, noisy, dolp_sigma=0.005, seed=0)
     # A constant weight rescales Eq. 11 without moving its minimum.
@@ -194,8 +191,7 @@ def test_ga_evaluates_each_generation_in_one_batched_model_call(monkeypatch) -> 
 
 def test_polishing_more_distinct_starts_never_ends_worse() -> None:
     truth = MATERIALS["green_paint_al"]
-    dolp, _ = synthetic(truth, GEOMETRY)
-    noisy = np.clip(dolp + 0.005 * np.random.default_rng(12).standard_normal(dolp.size), 0, 1)
+    noisy, _, _ = measured(truth, GEOMETRY, seed=12)
     one = invert(*GEOMETRY, noisy, seed=5)
     three = invert(*GEOMETRY, noisy, seed=5, starts=3)
     assert three.delta_e <= one.delta_e * (1 + 1e-9)

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from pbrdf.inversion import invert
 from pbrdf.materials import MATERIALS
 from pbrdf.params import PARAM_NAMES
-from tests.pbrdf.inversion_sets import section_31_set, synthetic
+from tests.pbrdf.inversion_sets import measured, section_31_set
 
 GEOMETRY = section_31_set()
 
@@ -16,10 +15,7 @@ GEOMETRY = section_31_set()
 @pytest.mark.parametrize("name", ["polypropylene", "alumina_99", "green_paint_al"])
 def test_brdf_at_one_percent_pins_what_dolp_alone_leaves_loose(name: str) -> None:
     truth = MATERIALS[name]
-    dolp, f00 = synthetic(truth, GEOMETRY)
-    rng = np.random.default_rng(42)
-    noisy = np.clip(dolp + 0.005 * rng.standard_normal(dolp.size), 0.0, 1.0)
-    brdf = f00 * (1.0 + 0.01 * rng.standard_normal(f00.size))
+    noisy, brdf, f00 = measured(truth, GEOMETRY, seed=42)
 
     alone = invert(*GEOMETRY, noisy, dolp_sigma=0.005, seed=0)
     joint = invert(*GEOMETRY, noisy, dolp_sigma=0.005, brdf=brdf, brdf_sigma=0.01 * f00,
@@ -40,10 +36,7 @@ def test_brdf_at_one_percent_pins_what_dolp_alone_leaves_loose(name: str) -> Non
 def test_iron_joint_fit_leaves_n_near_ten_percent() -> None:
     # Stated in the README: for iron the joint fit pins all but n to ~2 %; n stays ~9 %.
     truth = MATERIALS["iron"]
-    dolp, f00 = synthetic(truth, GEOMETRY)
-    rng = np.random.default_rng(42)
-    noisy = np.clip(dolp + 0.005 * rng.standard_normal(dolp.size), 0.0, 1.0)
-    brdf = f00 * (1.0 + 0.01 * rng.standard_normal(f00.size))
+    noisy, brdf, f00 = measured(truth, GEOMETRY, seed=42)
     joint = invert(*GEOMETRY, noisy, dolp_sigma=0.005, brdf=brdf, brdf_sigma=0.01 * f00,
                    seed=0)
     t = truth.as_dict()
@@ -55,10 +48,7 @@ def test_iron_joint_fit_leaves_n_near_ten_percent() -> None:
 def test_joint_fit_without_sigmas_estimates_each_noise_level() -> None:
     # DoLP noise is absolute (0.005), BRDF noise relative (1 %): both levels come back.
     truth = MATERIALS["alumina_99"]
-    dolp, f00 = synthetic(truth, GEOMETRY)
-    rng = np.random.default_rng(9)
-    noisy = np.clip(dolp + 0.005 * rng.standard_normal(dolp.size), 0.0, 1.0)
-    brdf = f00 * (1.0 + 0.01 * rng.standard_normal(f00.size))
+    noisy, brdf, f00 = measured(truth, GEOMETRY, seed=9)
     result = invert(*GEOMETRY, noisy, brdf=brdf, seed=0)
     assert result.noise_scale["dolp"] == pytest.approx(0.005, rel=0.15)
     assert result.noise_scale["brdf"] == pytest.approx(0.01, rel=0.15)

@@ -20,22 +20,25 @@ from service.store.db import Database
 
 RANK = {None: 0, "viewer": 1, "operator": 2, "admin": 3}
 
+# Reads: any key, a viewer's included, may make them.
+VIEWER_READS = (
+    "/api/v1/scans",
+    "/api/v1/scans/1",
+    "/api/v1/scans/1/stokes",
+    "/api/v1/scans/1/captures",
+    "/api/v1/devices",
+    "/api/v1/inversions",
+    "/api/v1/inversions/1",
+    "/api/v1/schedules",
+    "/api/v1/control",
+    "/api/v1/exports/scans/1/stokes",
+    "/api/v1/exports/inversions/1",
+    "/api/v1/model/materials",
+)
 # (method, path, body, least role needed). Bodies are minimal: a request that passes the
 # access check may still fail later (404, 422, 503 without a rig); only 401/403 matter here.
 MATRIX: list[tuple[str, str, Any, str]] = [
-    # reads
-    ("GET", "/api/v1/scans", None, "viewer"),
-    ("GET", "/api/v1/scans/1", None, "viewer"),
-    ("GET", "/api/v1/scans/1/stokes", None, "viewer"),
-    ("GET", "/api/v1/scans/1/captures", None, "viewer"),
-    ("GET", "/api/v1/devices", None, "viewer"),
-    ("GET", "/api/v1/inversions", None, "viewer"),
-    ("GET", "/api/v1/inversions/1", None, "viewer"),
-    ("GET", "/api/v1/schedules", None, "viewer"),
-    ("GET", "/api/v1/control", None, "viewer"),
-    ("GET", "/api/v1/exports/scans/1/stokes", None, "viewer"),
-    ("GET", "/api/v1/exports/inversions/1", None, "viewer"),
-    ("GET", "/api/v1/model/materials", None, "viewer"),
+    *(("GET", path, None, "viewer") for path in VIEWER_READS),
     # state changes and motion
     ("POST", "/api/v1/scans", {"preset": "inversion-training"}, "operator"),
     ("POST", "/api/v1/plans/preview", {"preset": "inversion-training"}, "viewer"),

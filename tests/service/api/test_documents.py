@@ -41,20 +41,27 @@ class Order(event_model.DocumentRouter):
                                            "resource": set(), "datum": set()}
         self.stopped = False
 
+    # kind: (the field naming its parent, the parent's kind, the field of its own id)
+    LINKS = {"descriptor": ("run_start", "start", "uid"),
+             "resource": ("run_start", "start", "uid"),
+             "datum": ("resource", "resource", "datum_id")}
+
+    def _after_parent(self, kind: str, doc: dict) -> None:
+        parent_field, parent, own = self.LINKS[kind]
+        assert doc[parent_field] in self.seen[parent], (kind, doc)
+        self.seen[kind].add(doc[own])
+
     def start(self, doc: dict) -> None:
         self.seen["start"].add(doc["uid"])
 
     def descriptor(self, doc: dict) -> None:
-        assert doc["run_start"] in self.seen["start"]
-        self.seen["descriptor"].add(doc["uid"])
+        self._after_parent("descriptor", doc)
 
     def resource(self, doc: dict) -> None:
-        assert doc["run_start"] in self.seen["start"]
-        self.seen["resource"].add(doc["uid"])
+        self._after_parent("resource", doc)
 
     def datum(self, doc: dict) -> None:
-        assert doc["resource"] in self.seen["resource"]
-        self.seen["datum"].add(doc["datum_id"])
+        self._after_parent("datum", doc)
 
     def event(self, doc: dict) -> None:
         assert doc["descriptor"] in self.seen["descriptor"]

@@ -6,12 +6,13 @@ mid-job → the job ends with the true reason, not "cancelled"."""
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import os
 import signal
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import AsyncIterator, Iterator
 from datetime import timedelta
 from pathlib import Path
 
@@ -43,6 +44,17 @@ async def _queue(database: Database, executor, *, rig_id: str, retries: int = 0,
     return queue
 
 
+@contextlib.asynccontextmanager
+async def _service(database: Database, executor: LocalExecutor, *, rig_id: str,
+                   retries: int = 0) -> AsyncIterator[JobQueue]:
+    """A service's queue on the shared executor, stopped (the executor kept) on the way out."""
+    queue = await _queue(database, executor, rig_id=rig_id, retries=retries)
+    try:
+        yield queue
+    finally:
+        await queue.stop(shutdown_executor=False)
+
+
 def _hold(database: Database, job_id: int, holder: str, *, status: JobStatus,
           expires_in_s: float, attempts: int = 1) -> None:
     with database.sessions() as session:
@@ -56,46 +68,30 @@ def _hold(database: Database, job_id: int, holder: str, *, status: JobStatus,
 async def test_of_two_services_exactly_one_runs_a_job(
     database: Database, local_executor: LocalExecutor
 ) -> None:
-    a = await _queue(database, local_executor, rig_id="rig-a")
-    b = await _queue(database, local_executor, rig_id="rig-b")
-    try:
+    async with (_service(database, local_executor, rig_id="rig-a") as a,
+                _service(database, local_executor, rig_id="rig-b") as b):
         job_id = add_job(database, "square", 4.0)
         await asyncio.gather(a.submit(job_id), b.submit(job_id))
         job = await wait_for(database, job_id, JobStatus.done, JobStatus.failed)
         assert (job.status, job.result, job.attempts) == (JobStatus.done, 16.0, 1)
-    finally:
-        await a.stop(shutdown_executor=False)
-        await b.stop(shutdown_executor=False)
 
 
-async def test_a_dead_services_running_job_is_retried_by_another(
-    database: Database, local_executor: LocalExecutor
+@pytest.mark.parametrize("retries", [1, 0], ids=["retried by another", "no retry left"])
+async def test_a_dead_services_running_job_is_taken_over(
+    database: Database, local_executor: LocalExecutor, retries: int
 ) -> None:
+    """With a retry left another service runs it again; without, it fails with the reason."""
     job_id = add_job(database, "square", 3.0)
     _hold(database, job_id, "rig-a/elsewhere:1:dead", status=JobStatus.running,
           expires_in_s=-1)
-    b = await _queue(database, local_executor, rig_id="rig-b", retries=1)
-    try:
+    async with _service(database, local_executor, rig_id="rig-b", retries=retries):
         job = await wait_for(database, job_id, JobStatus.done, JobStatus.failed)
-        assert (job.status, job.result, job.attempts) == (JobStatus.done, 9.0, 2)
-        assert job.lease_holder is None  # finished: nobody holds it
-    finally:
-        await b.stop(shutdown_executor=False)
-
-
-async def test_without_a_retry_left_it_fails_with_the_reason(
-    database: Database, local_executor: LocalExecutor
-) -> None:
-    job_id = add_job(database, "square", 3.0)
-    _hold(database, job_id, "rig-a/elsewhere:1:dead", status=JobStatus.running,
-          expires_in_s=-1)
-    b = await _queue(database, local_executor, rig_id="rig-b")
-    try:
-        job = await wait_for(database, job_id, JobStatus.failed, JobStatus.done)
-        assert job.status == JobStatus.failed
-        assert "rig-a/elsewhere:1:dead" in job.error and "stopped renewing" in job.error
-    finally:
-        await b.stop(shutdown_executor=False)
+        if retries:
+            assert (job.status, job.result, job.attempts) == (JobStatus.done, 9.0, 2)
+            assert job.lease_holder is None  # finished: nobody holds it
+        else:
+            assert job.status == JobStatus.failed
+            assert "rig-a/elsewhere:1:dead" in job.error and "stopped renewing" in job.error
 
 
 async def test_a_live_services_jobs_are_left_alone(
@@ -107,15 +103,12 @@ async def test_a_live_services_jobs_are_left_alone(
           expires_in_s=600)
     _hold(database, queued, "rig-a/elsewhere:1:live", status=JobStatus.queued,
           expires_in_s=600, attempts=0)
-    b = await _queue(database, local_executor, rig_id="rig-b")
-    try:
+    async with _service(database, local_executor, rig_id="rig-b") as b:
         await b.submit(queued)  # refused: rig-a's service holds it
         await asyncio.sleep(0.5)
         assert load(database, running).status == JobStatus.running
         assert load(database, queued).status == JobStatus.queued
         assert load(database, queued).attempts == 0
-    finally:
-        await b.stop(shutdown_executor=False)
 
 
 # --- Dask: `dask scheduler` and `dask worker --no-nanny` subprocesses on loopback
