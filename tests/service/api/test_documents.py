@@ -32,6 +32,12 @@ def documents(client: TestClient, scan_id: int, **params: Any) -> list[tuple[str
     return [tuple(json.loads(line)) for line in r.text.splitlines()]  # type: ignore[misc]
 
 
+# kind: (the field naming its parent, the parent's kind, the field of its own id)
+LINKS = {"descriptor": ("run_start", "start", "uid"),
+         "resource": ("run_start", "start", "uid"),
+         "datum": ("resource", "resource", "datum_id")}
+
+
 class Order(event_model.DocumentRouter):
     """Checks what event-model's routers need of a run: each document after what it names."""
 
@@ -41,13 +47,8 @@ class Order(event_model.DocumentRouter):
                                            "resource": set(), "datum": set()}
         self.stopped = False
 
-    # kind: (the field naming its parent, the parent's kind, the field of its own id)
-    LINKS = {"descriptor": ("run_start", "start", "uid"),
-             "resource": ("run_start", "start", "uid"),
-             "datum": ("resource", "resource", "datum_id")}
-
     def _after_parent(self, kind: str, doc: dict) -> None:
-        parent_field, parent, own = self.LINKS[kind]
+        parent_field, parent, own = LINKS[kind]
         assert doc[parent_field] in self.seen[parent], (kind, doc)
         self.seen[kind].add(doc[own])
 
