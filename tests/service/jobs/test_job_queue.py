@@ -192,7 +192,7 @@ def test_a_report_read_before_the_outcome_never_writes_over_it(
                .values(status=JobStatus.done, result=9.0, progress=1.0))
     # The outcome lands between the report's read and its write.
     with commit_before_update(database.engine, "inversion_jobs", outcome) as race:
-        queue._store_reports({job_id: {"started": True, "worker": "w:1", "progress": 0.5}})
+        queue.progress._store_reports({job_id: {"started": True, "worker": "w:1", "progress": 0.5}})
     assert race.fired
     job = load(database, job_id)
     assert (job.status, job.result, job.progress) == (JobStatus.done, 9.0, 1.0)
