@@ -35,12 +35,15 @@ class FitQuality:
 
     chi2: float  # Σ r² of the whitened residuals (estimated noise when no sigmas)
     dof: int  # N − p
-    chi2_dof: float
     p_value: float | None  # P(χ²_dof ≥ χ²), only when the sigmas were given
     runs_p_value: float | None  # runs test on residual signs; None below 10 points
     adequate: bool
     sigmas_given: bool
     reason: str  # one sentence: why adequate or not
+
+    @property
+    def chi2_dof(self) -> float:
+        return _per_dof(self.chi2, self.dof)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -54,6 +57,10 @@ class FitQuality:
             "alpha": ALPHA,
             "reason": self.reason,
         }
+
+
+def _per_dof(chi2: float, dof: int) -> float:
+    return chi2 / dof if dof > 0 else math.inf
 
 
 def _num(value: float | None) -> float | None:
@@ -103,7 +110,7 @@ def assess(
     r = np.asarray(whitened, dtype=float)
     dof = int(r.size - n_params)
     chi2 = float(r @ r)
-    chi2_dof = chi2 / dof if dof > 0 else math.inf
+    chi2_dof = _per_dof(chi2, dof)
     p_value = float(stats.chi2.sf(chi2, dof)) if sigmas_given and dof > 0 else None
     runs = [p for p in (runs_test(b) for b in ordered_blocks) if p is not None]
     # Several blocks: Bonferroni, so the family keeps level ALPHA.
@@ -127,13 +134,5 @@ def assess(
             reason = f"consistent with the model at level {ALPHA:g} ({checked})"
     else:
         reason = "; ".join(reasons)
-    return FitQuality(
-        chi2=chi2,
-        dof=dof,
-        chi2_dof=chi2_dof,
-        p_value=p_value,
-        runs_p_value=runs_p,
-        adequate=adequate,
-        sigmas_given=sigmas_given,
-        reason=reason,
-    )
+    return FitQuality(chi2=chi2, dof=dof, p_value=p_value, runs_p_value=runs_p,
+                      adequate=adequate, sigmas_given=sigmas_given, reason=reason)

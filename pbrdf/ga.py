@@ -77,14 +77,21 @@ class GAConfig:
 class GAResult:
     """Outcome of one run; ``population`` is sorted best first."""
 
-    best_x: np.ndarray
-    best_value: float
     population: np.ndarray
     values: np.ndarray
     generations: int
     n_evaluations: int
     stop_reason: str
     history: list[float] = field(default_factory=list)  # best value after each generation
+
+    @property
+    def best_x(self) -> np.ndarray:
+        """The best member (a copy: the caller may move it)."""
+        return self.population[0].copy()
+
+    @property
+    def best_value(self) -> float:
+        return float(self.values[0])
 
 
 def latin_hypercube(rng: np.random.Generator, m: int, d: int) -> np.ndarray:
@@ -243,11 +250,8 @@ def minimize(
                     stop_reason = "stalled"
                     break
 
-    population = lower + units * width
     return GAResult(
-        best_x=population[0].copy(),
-        best_value=float(values[0]),
-        population=population,
+        population=lower + units * width,
         values=values,
         generations=generation,
         n_evaluations=n_evaluations,
