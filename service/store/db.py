@@ -7,6 +7,9 @@ PostgreSQL is chosen by a `postgresql+psycopg://…` URL.
 
 from __future__ import annotations
 
+import sqlite3
+import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -78,12 +81,33 @@ def sqlite_pragmas(dbapi_connection: Any, _record: Any = None, *, foreign_keys: 
     # The timeout first: switching to WAL takes a lock too, and another process may hold the
     # database (a migration's exclusive transaction) for longer than sqlite3's 5 s default.
     cursor.execute(f"PRAGMA busy_timeout={SQLITE_BUSY_TIMEOUT_MS}")
-    cursor.execute("PRAGMA journal_mode=WAL")
+    switch_to_wal(cursor)
     cursor.execute(f"PRAGMA foreign_keys={'ON' if foreign_keys else 'OFF'}")
     # FULL: with WAL every commit is synced to disk before it returns, so a point the API
     # reports as stored survives a power loss or a disk gone read-only (docs/recovery.md).
     cursor.execute("PRAGMA synchronous=FULL")
     cursor.close()
+
+
+def switch_to_wal(cursor: Any, *, sleep: Callable[[float], None] = time.sleep) -> None:
+    """Switch the database to WAL, retrying "database is locked" for the busy timeout.
+
+    The switch needs an exclusive lock, and where two connections would deadlock on it (both
+    reading a new database, both asking to switch) SQLite answers SQLITE_BUSY at once,
+    without its busy handler: four services starting on one new file lost that race about
+    once in twenty. WAL is kept in the file, so the first switch serves every later one.
+    """
+    deadline = time.monotonic() + SQLITE_BUSY_TIMEOUT_MS / 1000
+    delay = 0.005
+    while True:
+        try:
+            cursor.execute("PRAGMA journal_mode=WAL")
+            return
+        except sqlite3.OperationalError as exc:
+            if "locked" not in str(exc) or time.monotonic() >= deadline:
+                raise
+        sleep(delay)
+        delay = min(2 * delay, 0.1)
 
 
 def make_engine(url: str) -> Engine:

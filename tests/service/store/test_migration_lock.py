@@ -8,9 +8,11 @@ Processes, as services are (Alembic's `context` is one per process: threads woul
 
 from __future__ import annotations
 
+import sqlite3
 import subprocess
 import sys
 
+import pytest
 from sqlalchemy import inspect
 
 from service.store.db import (
@@ -19,6 +21,7 @@ from service.store.db import (
     head_revision,
     make_engine,
     sqlite_pragmas,
+    switch_to_wal,
 )
 from tests.service.store.populated import SCAN_TABLES
 
@@ -83,3 +86,26 @@ def test_a_connection_waits_for_a_held_database_before_it_asks_for_wal() -> None
     sqlite_pragmas(Recording())
     wal = executed.index("PRAGMA journal_mode=WAL")
     assert executed[:wal] == [f"PRAGMA busy_timeout={SQLITE_BUSY_TIMEOUT_MS}"]
+
+
+def test_a_wal_switch_refused_as_locked_is_retried_and_other_errors_are_not() -> None:
+    # SQLite refuses the switch at once, without its busy handler, where two connections
+    # would deadlock on it; a lost race must wait and retry, not fail the service's start.
+    class Refusing:
+        def __init__(self, refusals: int, message: str) -> None:
+            self.refusals, self.message, self.tries = refusals, message, 0
+
+        def execute(self, sql: str) -> None:
+            assert sql == "PRAGMA journal_mode=WAL"
+            self.tries += 1
+            if self.tries <= self.refusals:
+                raise sqlite3.OperationalError(self.message)
+
+    waits: list[float] = []
+    locked = Refusing(3, "database is locked")
+    switch_to_wal(locked, sleep=waits.append)
+    assert locked.tries == 4 and len(waits) == 3 and waits == sorted(waits)
+    broken = Refusing(1, "disk I/O error")
+    with pytest.raises(sqlite3.OperationalError, match="disk I/O error"):
+        switch_to_wal(broken, sleep=waits.append)
+    assert broken.tries == 1
