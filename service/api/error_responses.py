@@ -67,6 +67,7 @@ DOMAIN_STATUSES: dict[tuple[str, str], tuple[int, ...]] = {
     ("POST", "/api/v1/devices/analyzer/turn"): (409, 502),
     ("POST", "/api/v1/devices/measure"): (409, 502),
     ("POST", "/api/v1/inversions/{job_id}/cancel"): (409,),
+    ("POST", "/api/v1/inversions/batch"): (404,),  # a scan its body names does not exist
     ("GET", "/api/v1/model/selection/{job_id}/dolp"): (409,),  # not done yet
     ("POST", "/api/v1/control/release"): (409,),
     ("POST", "/api/v1/datasets"): (413,),  # its body is read by the route, as a stream
