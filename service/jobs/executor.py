@@ -133,6 +133,8 @@ def death_reason(exc: BaseException) -> str:
 
 
 # How long a stopping service waits for the pool's workers to end by themselves.
+# Imports every job function the service runs (`inversion_prepare.WORKERS`).
+JOB_MODULES = "service.jobs.inversion_prepare"
 SHUTDOWN_GRACE_S = 10.0
 # How long to wait for the scheduler to say where the jobs are.
 ANSWER_TIMEOUT_S = 5.0
@@ -182,6 +184,11 @@ class LocalExecutor:
     def __init__(self, max_workers: int = 1, start_method: str = "forkserver") -> None:
         self.max_workers = max_workers
         self._context = multiprocessing.get_context(start_method)
+        if start_method == "forkserver":
+            # The job functions' modules (numpy, scipy, pbrdf: about 2 s) imported once in
+            # the fork server, not again in every worker it forks: a first job, and the
+            # worker replacing a dead one, start at once. Ignored once the server runs.
+            self._context.set_forkserver_preload([JOB_MODULES])
         self._lock = threading.Lock()
         # Started on the first job, or at service start by `warm` (make_executor does).
         self._manager: Any = None
