@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from drivers.errors import DeviceUnreachable
+from service.access.audit import AuditLog
 from service.access.bootstrap import ensure_admin_key
 from service.device_link import keep_connecting
 from service.device_state import DeviceState
@@ -35,6 +36,7 @@ from service.runner import Runner, build_runner
 from service.settings import Settings
 from service.store import scan_repository as repo
 from service.store.db import Database, default_database_url, open_database
+from service.store.write_retry import WRITE_RETRY
 
 log = logging.getLogger(__name__)
 
@@ -48,6 +50,9 @@ class Runtime:
     bus: EventBus
     runner: Runner
     interrupted_at_start: list[int]
+    # The one audit writer of the service (its routes' and its runner's), with the runner's
+    # storage retries.
+    audit: AuditLog
     # Device state known without asking the busy rig (service.device_state).
     devices: DeviceState = field(default_factory=DeviceState)
     lease: RigLeaseKeeper | None = None
@@ -135,8 +140,9 @@ async def start_runtime(
     runner_kwargs.setdefault("lease_held", lambda: lease.held)
     # No scan starts while a device is unreachable; then the control lock's rule (operations).
     runner_kwargs["admits"] = device_admission(rig, runner_kwargs.get("admits"))
+    audit = AuditLog(db.sessions, runner_kwargs.get("write_policy", WRITE_RETRY))
     runner = build_runner(rig, db, bus, data_dir=data_dir, rig_id=settings.rig_id,
-                          **runner_kwargs)
+                          audit=audit, **runner_kwargs)
     runner.start()
 
     def connected(name: str) -> None:
@@ -149,8 +155,8 @@ async def start_runtime(
              "simulated" if rig.simulated else "hardware", interrupted)
     if rig.unreachable():
         log.warning("started degraded: unreachable %s", rig.unreachable())
-    return Runtime(settings, rig_config, db, rig, bus, runner, interrupted, lease=lease,
-                   reconnect=reconnect)
+    return Runtime(settings, rig_config, db, rig, bus, runner, interrupted, audit,
+                   lease=lease, reconnect=reconnect)
 
 
 async def stop_runtime(rt: Runtime) -> None:

@@ -21,14 +21,17 @@ from sqlalchemy.orm import Session
 
 from service.access.roles import Principal
 from service.store import scan_repository as repo
-from service.store.write_retry import StorageFault, retry_storage
+from service.store.write_retry import WRITE_RETRY, RetryPolicy, StorageFault, retry_storage
 
 log = logging.getLogger(__name__)
 
 
 class AuditLog:
-    def __init__(self, sessions: Callable[[], Session]) -> None:
+    def __init__(self, sessions: Callable[[], Session], policy: RetryPolicy = WRITE_RETRY
+                 ) -> None:
+        """`policy`: the storage retries of an entry, the service's (as its runner's)."""
         self._sessions = sessions
+        self._policy = policy
 
     def write(
         self, who: Principal | str, action: str, detail: dict[str, Any] | None = None,
@@ -41,7 +44,7 @@ class AuditLog:
             with self._sessions() as session:
                 repo.add_audit(session, actor, action, detail or {}, scan_id=scan_id)
 
-        retry_storage(add, what=f"audit {action}")
+        retry_storage(add, policy=self._policy, what=f"audit {action}")
         log.info("audit", extra={"actor": actor, "action": action, "detail": detail or {}})
 
     async def record(

@@ -40,7 +40,8 @@ class Services:
     ) -> Services:
         return cls(
             db=db, rig_config=rig_config, keys=KeyVerifier(db.sessions),
-            audit=AuditLog(db.sessions), control_lock=control_lock or ControlLock(),
+            audit=runtime.audit if runtime is not None else AuditLog(db.sessions),
+            control_lock=control_lock or ControlLock(),
             runtime=runtime, jobs=jobs,
         )
 
