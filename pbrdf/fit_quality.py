@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import stats
+from scipy import special
 
 ALPHA = 1e-3
 
@@ -89,7 +89,7 @@ def runs_test(residuals: np.ndarray) -> float | None:
         return None
     # Continuity correction: runs is an integer.
     z = (runs + 0.5 - mean) / math.sqrt(var)
-    return float(stats.norm.cdf(z))
+    return float(special.ndtr(z))  # the standard normal CDF
 
 
 def geometry_order(theta_i: np.ndarray, theta_r: np.ndarray, phi: np.ndarray) -> np.ndarray:
@@ -111,7 +111,8 @@ def assess(
     dof = int(r.size - n_params)
     chi2 = float(r @ r)
     chi2_dof = _per_dof(chi2, dof)
-    p_value = float(stats.chi2.sf(chi2, dof)) if sigmas_given and dof > 0 else None
+    # P(χ²_dof ≥ chi2), the chi-square survival function
+    p_value = float(special.chdtrc(dof, chi2)) if sigmas_given and dof > 0 else None
     runs = [p for p in (runs_test(b) for b in ordered_blocks) if p is not None]
     # Several blocks: Bonferroni, so the family keeps level ALPHA.
     runs_p = min(1.0, min(runs) * len(runs)) if runs else None

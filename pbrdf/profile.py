@@ -19,13 +19,13 @@ reported back to the caller) is not missed; the interval is then the hull of bot
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
-from scipy import stats
-from scipy.stats import qmc
+from scipy import special
 
 from pbrdf.fit_core import forward_difference, solve
 
@@ -61,13 +61,25 @@ class Refittable(Protocol):
     def coordinates(self, x: np.ndarray) -> np.ndarray: ...
 
 
+@functools.cache
+def _probe_starts(d: int) -> np.ndarray:
+    """PROBE_STARTS points of the unit cube in d dimensions (Halton, seed 0: the same each
+    time). Imported here: scipy.stats, which holds qmc, costs 0.4 s at `import pbrdf`, and
+    only an at-bound profile needs these."""
+    from scipy.stats import qmc
+
+    points = qmc.Halton(d=d, seed=0).random(PROBE_STARTS)
+    points.setflags(write=False)
+    return points
+
+
 def threshold(sigma_known: bool, dof: int, confidence: float = 0.95) -> float:
     """q of the module doc (∞ without degrees of freedom)."""
     if sigma_known:
-        return float(stats.chi2.ppf(confidence, 1))
+        return float(2.0 * special.gammaincinv(0.5, confidence))  # the χ²₁ quantile
     if dof <= 0:
         return math.inf
-    return float(stats.f.ppf(confidence, 1, dof))
+    return float(special.fdtri(1, dof, confidence))  # the F(1, dof) quantile
 
 
 class _Hopeless:
@@ -174,7 +186,7 @@ def profile_interval(
     lower, upper = fit.lower[index], fit.upper[index]
     width = upper - lower
     best: list[tuple[float, np.ndarray]] = [(s_min, x_hat)]
-    spread = fit.physical(qmc.Halton(d=x_hat.size, seed=0).random(PROBE_STARTS))
+    spread = fit.physical(_probe_starts(x_hat.size))
 
     def delta(t: float, start: np.ndarray, probe: bool = False) -> tuple[float, np.ndarray]:
         s, x = fit_with_fixed(fit, start, index, t,

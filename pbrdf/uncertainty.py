@@ -23,7 +23,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
+from scipy import special
 
 RCOND = 1e-7
 SHARE = 0.1
@@ -76,10 +76,10 @@ def from_jacobian(
 
     if sigma_known:
         scale2 = 1.0
-        quantile = float(stats.norm.ppf(0.975))
+        quantile = float(special.ndtri(0.975))  # the normal quantile
     elif dof > 0:
         scale2 = float(res @ res) / dof
-        quantile = float(stats.t.ppf(0.975, dof))
+        quantile = float(special.stdtrit(dof, 0.975))  # Student's t quantile
     else:  # as many parameters as points: nothing left to estimate the noise from
         scale2 = np.inf
         quantile = np.inf
