@@ -28,7 +28,7 @@ import contextlib
 import ctypes
 import math
 import threading
-from ctypes import byref, c_double, c_int, c_size_t
+from ctypes import byref, c_double, c_int, c_size_t, c_void_p
 
 import numpy as np
 import numpy.typing as npt
@@ -149,14 +149,41 @@ class AravisCamera(MeasurementRegion):
         if payload < self.width * self.height * BYTES_PER_PIXEL:
             raise ProtocolError(f"payload {payload} B is less than a {self.width}×{self.height} "
                                 f"16-bit frame", device=self.device)
+        on_loopback = self._gige_on_loopback()
+        if on_loopback:
+            arv.lib.arv_gv_device_set_stream_options(
+                arv.lib.arv_camera_get_device(self._camera),
+                aravis_lib.GV_STREAM_OPTION_PACKET_SOCKET_DISABLED)
         stream = self._call("arv_camera_create_stream", None, None)
         if not stream:
             raise DeviceError("cannot create the stream", device=self.device)
         self._stream = stream  # type: ignore[assignment]
+        if on_loopback:
+            # A UDP socket's default receive buffer (rmem_default, ~208 KiB) holds fewer than a
+            # 256 × 256 frame's packets on loopback (each costs its skb's truesize): four
+            # frames' worth, which the kernel caps at net.core.rmem_max.
+            arv.glib.g_object_set(c_void_p(stream), b"socket-buffer-size",
+                                  c_int(min(4 * payload, 2**31 - 1)), None)
         for _ in range(buffers):
             arv.lib.arv_stream_push_buffer(self._stream, arv.lib.arv_buffer_new(payload, None))
         self._call("arv_camera_start_acquisition")
         self._acquiring = True
+
+    def _gige_on_loopback(self) -> bool:
+        """A GigE Vision camera on this host's loopback (the twins). Its stream is then received
+        on a plain UDP socket, not Aravis's packet socket: that one (arvgvstream.c, 0.8.26 to
+        its master) is opened for every protocol and gets its GVSP filter only after it is
+        bound, so a packet caught in between (loopback carries the relays' and the API's
+        traffic too) is taken as the stream's first; when its bytes read as an id just above
+        the camera's next frame id, every real frame for the next 100 is discarded as late
+        (the fake camera's ids start at 65400, near the GVCP request ids). A lab's camera on
+        its own interface keeps the packet socket, Aravis's receiver for large frames."""
+        lib = self._arv.lib
+        if not lib.arv_camera_is_gv_device(self._camera):
+            return False  # USB3 Vision
+        address = lib.arv_gv_device_get_device_address(lib.arv_camera_get_device(self._camera))
+        inet = lib.g_inet_socket_address_get_address(address) if address else None
+        return bool(inet and lib.g_inet_address_get_is_loopback(inet))
 
     # --- Camera interface ---------------------------------------------------------------------
     exposure_us = _feature("exposure_time", "exposure_us", "exposure_range_us")

@@ -31,6 +31,7 @@ BUFFER_STATUS = {
 }
 BUFFER_SUCCESS = 0
 ACQUISITION_MODE_CONTINUOUS = 1  # ArvAcquisitionMode (arvcameratypes / arvenums)
+GV_STREAM_OPTION_PACKET_SOCKET_DISABLED = 1 << 0  # ArvGvStreamOption (arvgvstream.h)
 
 # ArvDeviceError codes (arvdevice.h) that mean the wire, not the request, failed
 DEVICE_ERROR_DOMAIN = b"arv-device-error-quark"
@@ -89,6 +90,14 @@ _SIGNATURES: dict[str, tuple[Any, list[Any]]] = {
     "arv_camera_set_trigger": (None, [c_void_p, c_char_p, POINTER(GErrorP)]),
     "arv_camera_software_trigger": (None, [c_void_p, POINTER(GErrorP)]),
     "arv_camera_get_payload": (c_uint32, [c_void_p, POINTER(GErrorP)]),
+    "arv_camera_is_gv_device": (c_int, [c_void_p]),
+    "arv_camera_get_device": (c_void_p, [c_void_p]),
+    "arv_gv_device_get_stream_options": (c_int, [c_void_p]),
+    "arv_gv_device_set_stream_options": (None, [c_void_p, c_int]),
+    "arv_gv_device_get_device_address": (c_void_p, [c_void_p]),  # GSocketAddress, not ours
+    # GIO (a dependency of libaravis, so found through its handle)
+    "g_inet_socket_address_get_address": (c_void_p, [c_void_p]),
+    "g_inet_address_get_is_loopback": (c_int, [c_void_p]),
     "arv_camera_create_stream": (c_void_p, [c_void_p, c_void_p, c_void_p, POINTER(GErrorP)]),
     "arv_camera_start_acquisition": (None, [c_void_p, POINTER(GErrorP)]),
     "arv_camera_stop_acquisition": (None, [c_void_p, POINTER(GErrorP)]),

@@ -62,9 +62,6 @@ def _start_fake() -> subprocess.Popen[bytes]:
     _require_aravis()
     proc = subprocess.Popen([FAKE, "-i", "127.0.0.1", "-s", SERIAL],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    # A client that opens the tool's camera in its first ~0.5 s gets no frames from it
-    # (seen with Aravis 0.8.26); wait that out.
-    time.sleep(0.5)
     return proc
 
 
@@ -155,6 +152,11 @@ def test_frames_arrive_with_the_region_shape(fake_process: subprocess.Popen[byte
         frame = grab(cam)
         assert frame.shape == (24, 40) and frame.dtype == np.uint16
         assert int(frame.max()) == 0
+        # On loopback the stream receives on a UDP socket, not Aravis's packet socket (whose
+        # unfiltered first moments can swallow the frames that follow: docs/twins.md).
+        lib = aravis_lib.load().lib
+        options = lib.arv_gv_device_get_stream_options(lib.arv_camera_get_device(cam._camera))
+        assert options & aravis_lib.GV_STREAM_OPTION_PACKET_SOCKET_DISABLED
     finally:
         cam.close()
 
