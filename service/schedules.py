@@ -41,6 +41,8 @@ from service.store.schedule_models import Schedule
 log = logging.getLogger(__name__)
 
 MIN_INTERVAL_S = 10.0
+# A year and a day: longer is no timetable (and far enough out overflows datetime: a 500).
+MAX_INTERVAL_S = 366 * 86_400.0
 # Scans in these states hold the rig (or are about to).
 RIG_BUSY = (ScanStatus.queued, ScanStatus.running)
 # A schedule's own previous scan blocks its next run while it is in one of these.
@@ -65,8 +67,9 @@ def check_timing(cron: str | None, interval_s: float | None) -> None:
         raise ScheduleError("give exactly one of cron or interval_s")
     if cron is not None and not croniter.is_valid(cron):
         raise ScheduleError(f"cron={cron!r} is not a valid five-field cron expression")
-    if interval_s is not None and not interval_s >= MIN_INTERVAL_S:
-        raise ScheduleError(f"interval_s must be ≥ {MIN_INTERVAL_S:g} s, got {interval_s}")
+    if interval_s is not None and not MIN_INTERVAL_S <= interval_s <= MAX_INTERVAL_S:
+        raise ScheduleError(f"interval_s must be {MIN_INTERVAL_S:g}…{MAX_INTERVAL_S:g} s "
+                            f"(10 s to 366 days), got {interval_s}")
 
 
 def next_due(cron: str | None, interval_s: float | None, after: datetime,

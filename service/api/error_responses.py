@@ -74,6 +74,8 @@ DOMAIN_STATUSES: dict[tuple[str, str], tuple[int, ...]] = {
     ("GET", "/api/v1/exports/scans/{scan_id}"): (409,),  # frames=true: none kept
     ("GET", "/api/v1/inversions/{job_id}/mitsuba"): (409,),  # not done, no Mitsuba model
     ("GET", "/api/v1/inversions/{job_id}/pbsdf"): (409,),  # not done
+    ("GET", "/api/v1/sim/faults"): (409,),  # the rig is hardware
+    ("PUT", "/api/v1/sim/faults"): (409,),
 }
 
 

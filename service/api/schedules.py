@@ -16,7 +16,13 @@ from service.api.plans import prepare_or_422
 from service.errors import InvalidInput, NotFound
 from service.json_schema_rules import exactly_one_of
 from service.plans.request import PlanRequest
-from service.schedules import MIN_INTERVAL_S, ScheduleError, create_schedule, resume_schedule
+from service.schedules import (
+    MAX_INTERVAL_S,
+    MIN_INTERVAL_S,
+    ScheduleError,
+    create_schedule,
+    resume_schedule,
+)
 from service.store.schedule_models import Schedule
 from service.timestamps import as_utc
 
@@ -40,8 +46,9 @@ class ScheduleCreate(BaseModel):
         description="Five-field cron expression in UTC, e.g. `0 2 * * *` (02:00 daily)",
     )
     interval_s: float | None = Field(
-        None, ge=MIN_INTERVAL_S, strict=True,
-        description=f"Or: every this many seconds (≥ {MIN_INTERVAL_S:g})",
+        None, ge=MIN_INTERVAL_S, le=MAX_INTERVAL_S, strict=True,
+        description=f"Or: every this many seconds ({MIN_INTERVAL_S:g}…{MAX_INTERVAL_S:g}, "
+        "i.e. up to 366 days)",
     )
     start_at: datetime | None = Field(
         None, description="First run (UTC); default: the next cron time, or now + interval"

@@ -169,6 +169,8 @@ def test_schedules_over_http_and_the_live_loop(tmp_path: Path, database_url: str
             ({**body, "interval_s": None, "cron": "every day"}, "cron"),
             ({**body, "cron": "0 3 * * *"}, "cron"),
             ({**body, "interval_s": 1}, "interval_s"),
+            # found by the API fuzzer: 8,000 years overflowed datetime (a 500)
+            ({**body, "interval_s": 251604144337.0}, "interval_s"),
             ({**body, "scan": {"grid": {"theta_i": [70], "theta_r": [0], "phi": [180],
                                         "wavelength_nm": [600]}}}, "theta_i"),
         ]
