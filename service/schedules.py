@@ -68,8 +68,8 @@ def check_timing(cron: str | None, interval_s: float | None) -> None:
     if cron is not None and not croniter.is_valid(cron):
         raise ScheduleError(f"cron={cron!r} is not a valid five-field cron expression")
     if interval_s is not None and not MIN_INTERVAL_S <= interval_s <= MAX_INTERVAL_S:
-        raise ScheduleError(f"interval_s must be {MIN_INTERVAL_S:g}…{MAX_INTERVAL_S:g} s "
-                            f"(10 s to 366 days), got {interval_s}")
+        raise ScheduleError(f"interval_s must be {MIN_INTERVAL_S:g} to {MAX_INTERVAL_S:.0f} s "
+                            f"(up to 366 days), got {interval_s}")
 
 
 def next_due(cron: str | None, interval_s: float | None, after: datetime,

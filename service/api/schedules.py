@@ -47,7 +47,7 @@ class ScheduleCreate(BaseModel):
     )
     interval_s: float | None = Field(
         None, ge=MIN_INTERVAL_S, le=MAX_INTERVAL_S, strict=True,
-        description=f"Or: every this many seconds ({MIN_INTERVAL_S:g}…{MAX_INTERVAL_S:g}, "
+        description=f"Or: every this many seconds ({MIN_INTERVAL_S:g} to {MAX_INTERVAL_S:.0f}, "
         "i.e. up to 366 days)",
     )
     start_at: datetime | None = Field(
