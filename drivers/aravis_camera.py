@@ -170,14 +170,10 @@ class AravisCamera(MeasurementRegion):
         self._acquiring = True
 
     def _gige_on_loopback(self) -> bool:
-        """A GigE Vision camera on this host's loopback (the twins). Its stream is then received
-        on a plain UDP socket, not Aravis's packet socket: that one (arvgvstream.c, 0.8.26 to
-        its master) is opened for every protocol and gets its GVSP filter only after it is
-        bound, so a packet caught in between (loopback carries the relays' and the API's
-        traffic too) is taken as the stream's first; when its bytes read as an id just above
-        the camera's next frame id, every real frame for the next 100 is discarded as late
-        (the fake camera's ids start at 65400, near the GVCP request ids). A lab's camera on
-        its own interface keeps the packet socket, Aravis's receiver for large frames."""
+        """A GigE Vision camera on this host's loopback (the twins): its stream is received on a
+        plain UDP socket, because Aravis's packet socket is filtered only after it is bound and
+        a packet caught in between can make every frame read as late (docs/twins.md). A lab's
+        camera on its own interface keeps the packet socket."""
         lib = self._arv.lib
         if not lib.arv_camera_is_gv_device(self._camera):
             return False  # USB3 Vision

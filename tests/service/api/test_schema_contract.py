@@ -57,8 +57,8 @@ APP = create_app(
 RIG_LIMITED = "^/api/v1/(schedules|devices/.*)$"
 # The same for the two plan operations, whose coverage phase is off: its cases are the schema's
 # bounds, grids of up to 20,000 points, each planned (and for a scan stored and run) at seconds
-# of CPU, 4 minutes in all. They get the examples and the fuzzed cases; the plan bounds are
-# tested in test_bad_input.py and tests/service/plans/.
+# of CPU: over 5 of the file's 6 minutes. They get the examples and the fuzzed cases; the plan
+# bounds are tested in test_bad_input.py and tests/service/plans/.
 PLANNED = "^/api/v1/(scans|plans/preview)$"
 # Rules across query parameters, which a schema cannot state: `frames=true` needs
 # `format=nexus`; a pBSDF grid of at most 200,000 cells. A 422 names the parameter.
